@@ -1,0 +1,9 @@
+"""Sub-commands of `drivebench`, one module per command group (see `app.cli`)."""
+
+from __future__ import annotations
+
+from types import ModuleType
+
+from app.commands import evaluate
+
+COMMAND_MODULES: tuple[ModuleType, ...] = (evaluate,)
