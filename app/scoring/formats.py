@@ -1,0 +1,592 @@
+"""Trajectory file formats: read and validate at the boundary, write exactly (DESIGN.md §4.1).
+
+Formats (one pose per line; blank lines and `#` comments ignored):
+
+- `tum`   `t x y z qx qy qz qw`, t in decimal seconds, any whitespace.
+- `kitti` 12 numbers, the row-major 3x4 `[R | t]` of `T_WC`; row i is image i of the session, so
+          the timestamps come from a times file or the session's image timestamps (`times_ns`).
+- `euroc` CSV `timestamp_ns, px, py, pz, qw, qx, qy, qz[, ...]` (extra columns, as in EuRoC's
+          ground truth with velocities and biases, are ignored); a first header line is allowed.
+- `drive` `t_us x y z qw qx qy qz`, t in decimal microseconds (DRIVE's internal files).
+
+Timestamps become int64 nanoseconds straight from the decimal text (split at the point, never through
+a float). Every problem raises `InvalidTrajectoryFile` naming the file, the 1-based line and what is
+wrong. Parsing is vectorised: one regex pass checks the structure and captures the time column, one
+`np.fromstring` pass converts the numbers; only when that fast path meets something unusual does a
+line-by-line parser take over, which is also what produces the precise error messages.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import warnings
+from dataclasses import dataclass
+from decimal import ROUND_HALF_EVEN, Decimal, InvalidOperation
+from enum import StrEnum
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from app.scoring.errors import InvalidTrajectoryFile
+from app.scoring.trajectory import FloatArray, IntArray, Trajectory
+
+QUAT_NORM_TOLERANCE = 1e-3
+"""|q| must lie within this of 1; such quaternions are renormalised, others rejected."""
+
+ROTATION_ORTHONORMAL_TOLERANCE = 1e-3
+"""KITTI rows: max |RᵀR − I| allowed before a rotation is rejected (then re-orthonormalised)."""
+
+MAX_MEDIAN_STEP_S = 3600.0
+"""A median step above an hour between poses means the times are not in the unit the format says."""
+
+MAX_SECONDS = 1e11
+"""An all-integer timestamps file with a value at or beyond this (year ~5100) is in nanoseconds."""
+
+
+class TrajectoryFormat(StrEnum):
+    TUM = "tum"
+    KITTI = "kitti"
+    EUROC = "euroc"
+    DRIVE = "drive"
+
+
+@dataclass(frozen=True)
+class _Layout:
+    name: str
+    min_columns: int
+    exact_columns: bool
+    comma: bool
+    time_digits: int | None  # decimal digits from the file's time unit to ns; None: no time column
+    time_unit: str
+    position_cols: tuple[int, int, int]
+    quat_cols_xyzw: tuple[int, int, int, int]  # file columns holding x, y, z, w
+
+
+_LAYOUTS = {
+    TrajectoryFormat.TUM: _Layout("TUM", 8, True, False, 9, "seconds", (1, 2, 3), (4, 5, 6, 7)),
+    TrajectoryFormat.EUROC: _Layout("EuRoC", 8, False, True, 0, "nanoseconds", (1, 2, 3), (5, 6, 7, 4)),
+    TrajectoryFormat.DRIVE: _Layout("DRIVE", 8, True, False, 3, "microseconds", (1, 2, 3), (5, 6, 7, 4)),
+    TrajectoryFormat.KITTI: _Layout("KITTI", 12, True, False, None, "", (3, 7, 11), (0, 0, 0, 0)),
+}
+
+
+class _Problem(Exception):
+    """A problem at row `row` (0-based data row) or at file line `line`; turned into a file error."""
+
+    def __init__(self, problem: str, *, row: int | None = None, line: int | None = None) -> None:
+        super().__init__(problem)
+        self.problem = problem
+        self.row = row
+        self.line = line
+
+
+class _FastPathMiss(Exception):
+    """The vectorised parser met input it does not handle; the line parser takes over."""
+
+
+@dataclass(frozen=True)
+class _Table:
+    """Parsed rows before validation: time tokens (or None) and the (N, C) float columns."""
+
+    time_tokens: list[str] | None
+    values: FloatArray
+    lines: list[int] | None  # 1-based file line of each row, when known
+
+
+def as_format(fmt: TrajectoryFormat | str) -> TrajectoryFormat:
+    try:
+        return TrajectoryFormat(str(fmt).lower())
+    except ValueError:
+        choices = ", ".join(f.value for f in TrajectoryFormat)
+        raise InvalidTrajectoryFile(
+            "<format>", f"unknown trajectory format {fmt!r} (one of {choices})"
+        ) from None
+
+
+# ---------------------------------------------------------------------------------------------
+# Exact decimal -> integer conversion
+
+
+_PLAIN_DECIMAL = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)\Z")
+
+
+def _decimal_token_to_int(token: str, digits: int) -> int:
+    """One decimal token -> int(value * 10^digits), exact.
+
+    Rounds half to even beyond nanosecond resolution. Raises ValueError for non-numbers.
+    """
+    try:
+        value = Decimal(token)
+    except InvalidOperation:
+        raise ValueError(token) from None
+    if not value.is_finite():
+        raise ValueError(token)
+    return int((value.scaleb(digits)).to_integral_value(rounding=ROUND_HALF_EVEN))
+
+
+def _decimal_tokens_to_int(tokens: list[str], digits: int, unit: str = "seconds") -> IntArray:
+    """Decimal strings -> int64 of value * 10^digits, exactly; vectorised for plain decimals.
+
+    Raises `_Problem(row=i)` naming the first token that is not a number or overflows int64.
+    """
+    n = len(tokens)
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    try:
+        arr = np.array(tokens, dtype="S")
+    except UnicodeEncodeError:
+        return _decimal_tokens_to_int_slow(tokens, digits, unit)
+    if arr.dtype.itemsize > 40:
+        return _decimal_tokens_to_int_slow(tokens, digits, unit)
+    negative = np.strings.startswith(arr, b"-")
+    body = np.strings.lstrip(arr, b"+-")
+    int_part, _, frac_part = np.strings.partition(body, b".")
+    frac_len = np.strings.str_len(frac_part)
+    odd = (
+        (frac_len > digits)
+        | (np.strings.str_len(int_part) > 18)
+        | ((np.strings.str_len(arr) - np.strings.str_len(body)) > 1)
+    )
+    if odd.any():
+        return _decimal_tokens_to_int_slow(tokens, digits, unit)
+    int_part = np.where(np.strings.str_len(int_part) == 0, b"0", int_part)
+    if digits > 0:
+        frac_part = np.strings.ljust(frac_part, digits, b"0")
+    if not (np.strings.isdigit(int_part).all() and (digits == 0 or np.strings.isdigit(frac_part).all())):
+        return _decimal_tokens_to_int_slow(tokens, digits, unit)
+    if np.any((np.strings.str_len(body) == 0) | (body == b".")):
+        return _decimal_tokens_to_int_slow(tokens, digits, unit)
+    whole = int_part.astype(np.int64)
+    scale = 10**digits
+    if np.any(whole > (np.iinfo(np.int64).max // scale) - 1):
+        return _decimal_tokens_to_int_slow(tokens, digits, unit)
+    out = whole * scale
+    if digits > 0:
+        out += frac_part.astype(np.int64)
+    return np.where(negative, -out, out)
+
+
+def _decimal_tokens_to_int_slow(tokens: list[str], digits: int, unit: str) -> IntArray:
+    limit = np.iinfo(np.int64).max
+    out = np.empty(len(tokens), dtype=np.int64)
+    for i, token in enumerate(tokens):
+        if not _PLAIN_DECIMAL.match(token) and not _is_finite_number(token):
+            raise _Problem(f"timestamp {token!r} is not a finite decimal number", row=i)
+        if digits == 0 and "." in token.lstrip("+-").rstrip("0").rstrip("."):
+            raise _Problem(f"timestamp {token!r} has a fraction: it looks like seconds, not {unit}", row=i)
+        value = _decimal_token_to_int(token, digits)
+        if abs(value) > limit:
+            raise _Problem(
+                f"timestamp {token!r} is too large for {unit}: is it in nanoseconds or microseconds?",
+                row=i,
+            )
+        out[i] = value
+    return out
+
+
+def _is_float(token: str) -> bool:
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
+
+
+def _is_finite_number(token: str) -> bool:
+    try:
+        return math.isfinite(float(token))
+    except ValueError:
+        return False
+
+
+# ---------------------------------------------------------------------------------------------
+# Tokenising: fast vectorised path and the line-by-line reference path
+
+
+def _strip_comments(text: str) -> str:
+    """Drop `#` to end of line; cheap when there are only a few comments (the usual header)."""
+    count = text.count("#")
+    if count == 0:
+        return text
+    if count > 64:
+        return re.sub(r"#[^\n]*", "", text)
+    pieces: list[str] = []
+    pos = 0
+    while True:
+        hash_at = text.find("#", pos)
+        if hash_at < 0:
+            pieces.append(text[pos:])
+            break
+        pieces.append(text[pos:hash_at])
+        end = text.find("\n", hash_at)
+        if end < 0:
+            break
+        pos = end
+    return "".join(pieces)
+
+
+_STRUCTURE_CACHE: dict[int, re.Pattern[str]] = {}
+
+
+def _structure_regex(columns: int) -> re.Pattern[str]:
+    """Matches a line of exactly `columns` whitespace-separated tokens, capturing the first."""
+    pattern = _STRUCTURE_CACHE.get(columns)
+    if pattern is None:
+        pattern = re.compile(
+            r"^[ \t\r\f\v]*(\S+)(?:[ \t\r\f\v]+\S+){" + str(columns - 1) + r"}[ \t\r\f\v]*$", re.M
+        )
+        _STRUCTURE_CACHE[columns] = pattern
+    return pattern
+
+
+_EUROC_HEADER = re.compile(r"\A[ \t]*(?![nN][aA][nN]|[iI][nN][fF])[A-Za-z_][^\n]*\n?")
+
+
+def _fast_table(text: str, layout: _Layout) -> _Table:
+    body = _strip_comments(text)
+    if layout.comma:
+        body = _EUROC_HEADER.sub("", body, count=1).replace(",", " ")
+    columns = layout.min_columns
+    if not layout.exact_columns:
+        first = re.search(r"^[ \t\r]*\S[^\n]*", body, re.M)
+        if first is None:
+            raise _FastPathMiss
+        columns = len(first.group(0).split())
+        if columns < layout.min_columns:
+            raise _FastPathMiss
+    first_tokens = _structure_regex(columns).findall(body)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        try:
+            flat = np.fromstring(body, dtype=np.float64, sep=" ")
+        except (ValueError, DeprecationWarning):
+            raise _FastPathMiss from None
+    # Every token was a number, and every line with content had exactly `columns` tokens: the
+    # matched lines hold columns * len(first_tokens) numbers and no other number exists.
+    if len(first_tokens) == 0 or flat.size != columns * len(first_tokens):
+        raise _FastPathMiss
+    values = flat.reshape(len(first_tokens), columns)
+    return _Table(first_tokens if layout.time_digits is not None else None, values, None)
+
+
+def _content_lines(text: str, layout: _Layout) -> list[tuple[int, list[str]]]:
+    """(1-based line number, tokens) of every line holding data, in file order."""
+    out: list[tuple[int, list[str]]] = []
+    header_allowed = layout.comma
+    for number, raw in enumerate(text.split("\n"), start=1):
+        line = raw.split("#", 1)[0]
+        if layout.comma:
+            line = line.replace(",", " ")
+        tokens = line.split()
+        if not tokens:
+            continue
+        if header_allowed and tokens[0][:1].isalpha() and not _is_float(tokens[0]):
+            header_allowed = False
+            continue
+        header_allowed = False
+        out.append((number, tokens))
+    return out
+
+
+def _slow_table(text: str, layout: _Layout) -> _Table:
+    rows = _content_lines(text, layout)
+    if not rows:
+        raise _Problem("empty file: no poses (only blank lines or comments)")
+    columns = layout.min_columns if layout.exact_columns else len(rows[0][1])
+    if columns < layout.min_columns:
+        line, tokens = rows[0]
+        raise _Problem(
+            f"expected at least {layout.min_columns} comma-separated columns, found {len(tokens)}", line=line
+        )
+    values = np.empty((len(rows), columns), dtype=np.float64)
+    first = 1 if layout.time_digits is not None else 0
+    for i, (line, tokens) in enumerate(rows):
+        if len(tokens) != columns:
+            expected = f"{columns}" if layout.exact_columns else f"{columns} (as on line {rows[0][0]})"
+            raise _Problem(f"expected {expected} columns, found {len(tokens)}", line=line)
+        for c in range(first, columns):
+            try:
+                values[i, c] = float(tokens[c])
+            except ValueError:
+                raise _Problem(f"column {c + 1}: {tokens[c]!r} is not a number", line=line) from None
+    time_tokens = [tokens[0] for _, tokens in rows] if layout.time_digits is not None else None
+    if time_tokens is not None:
+        values[:, 0] = 0.0
+    return _Table(time_tokens, values, [line for line, _ in rows])
+
+
+# ---------------------------------------------------------------------------------------------
+# Validation shared by both paths
+
+
+def _check_times(t_ns: IntArray, layout: _Layout) -> None:
+    if t_ns.size >= 2:
+        step = np.diff(t_ns)
+        bad = np.flatnonzero(step <= 0)
+        if bad.size:
+            i = int(bad[0]) + 1
+            kind = "duplicate" if step[i - 1] == 0 else "decreasing"
+            raise _Problem(f"{kind} timestamp: timestamps must be strictly increasing", row=i)
+    if t_ns.size >= 2:
+        median_step = float(np.median(np.diff(t_ns)))
+        if layout.time_digits == 9 and median_step > MAX_MEDIAN_STEP_S * 1e9:
+            raise _Problem(
+                f"timestamps look like microseconds or nanoseconds (median step {median_step / 1e9:g} s); "
+                f"{layout.name} expects seconds",
+                row=1,
+            )
+        if layout.time_digits == 0 and median_step < 1_000:
+            raise _Problem(
+                f"timestamps look like seconds (median step {median_step:g} ns); "
+                f"{layout.name} expects integer nanoseconds",
+                row=1,
+            )
+        if layout.time_digits == 3 and median_step < 1_000:
+            raise _Problem(
+                f"timestamps look like seconds (median step {median_step / 1000:g} us); "
+                f"{layout.name} expects microseconds",
+                row=1,
+            )
+
+
+def _normalised_quaternions(q: FloatArray) -> FloatArray:
+    norm = np.sqrt(np.einsum("ij,ij->i", q, q))
+    bad = np.flatnonzero(~(np.abs(norm - 1.0) <= QUAT_NORM_TOLERANCE))
+    if bad.size:
+        i = int(bad[0])
+        if norm[i] == 0.0:
+            raise _Problem("zero quaternion", row=i)
+        raise _Problem(f"quaternion norm {norm[i]:.6g} is not within {QUAT_NORM_TOLERANCE:g} of 1", row=i)
+    return q / norm[:, None]
+
+
+def _kitti_rotations(values: FloatArray) -> FloatArray:
+    from app.scoring.geometry import matrix_to_quat
+
+    R = values.reshape(-1, 3, 4)[:, :, :3]
+    gram = np.einsum("nki,nkj->nij", R, R) - np.eye(3)
+    err = np.abs(gram).reshape(-1, 9).max(axis=1)
+    det = np.linalg.det(R)
+    bad = np.flatnonzero(~(err <= ROTATION_ORTHONORMAL_TOLERANCE) | ~(det > 0.0))
+    if bad.size:
+        i = int(bad[0])
+        what = (
+            "a reflection (det < 0)" if det[i] <= 0 and err[i] <= 1e-3 else f"not orthonormal ({err[i]:.3g})"
+        )
+        raise _Problem(f"rotation part is {what}", row=i)
+    # Nearest rotation through the quaternion (scipy uses Shepperd / Markley): exact for clean input.
+    return matrix_to_quat(R)
+
+
+def _build(table: _Table, layout: _Layout, times_ns: IntArray | None) -> Trajectory:
+    values = table.values
+    n = values.shape[0]
+    data_cols = values[:, 1:] if layout.time_digits is not None else values
+    finite = np.isfinite(data_cols).all(axis=1)
+    if not finite.all():
+        raise _Problem("NaN or infinite value", row=int(np.flatnonzero(~finite)[0]))
+    if layout.time_digits is None:
+        if times_ns is None:
+            raise _Problem(
+                "KITTI files carry no timestamps: give a times file (--times / --ref-times / --est-times) "
+                "or the session's image timestamps"
+            )
+        times = np.asarray(times_ns, dtype=np.int64)
+        if n > times.shape[0]:
+            raise _Problem(
+                f"{n} poses but only {times.shape[0]} timestamps: row i must be image i", row=times.shape[0]
+            )
+        t_ns = times[:n]
+        positions = values[:, list(layout.position_cols)]
+        quat = _kitti_rotations(values)
+    else:
+        assert table.time_tokens is not None
+        t_ns = _decimal_tokens_to_int(table.time_tokens, layout.time_digits, layout.time_unit)
+        positions = values[:, list(layout.position_cols)]
+        quat = _normalised_quaternions(values[:, list(layout.quat_cols_xyzw)])
+    _check_times(t_ns, layout)
+    return Trajectory.create(t_ns, positions, quat)
+
+
+def _line_of(problem: _Problem, table: _Table | None, text: str, layout: _Layout) -> int | None:
+    if problem.line is not None:
+        return problem.line
+    if problem.row is None:
+        return None
+    lines = table.lines if table is not None and table.lines is not None else None
+    if lines is None:
+        lines = [number for number, _ in _content_lines(text, layout)]
+    return lines[problem.row] if problem.row < len(lines) else None
+
+
+def _decode(data: str | bytes, source: str) -> str:
+    if isinstance(data, str):
+        return data
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise InvalidTrajectoryFile(source, "not UTF-8 text", line) from None
+
+
+def parse_trajectory(
+    text: str | bytes,
+    fmt: TrajectoryFormat | str = "tum",
+    *,
+    source: str = "<input>",
+    times_ns: IntArray | None = None,
+) -> Trajectory:
+    """Parse and validate trajectory text of format `fmt`.
+
+    `times_ns` (int64 ns, one per image) is required for KITTI (row i gets `times_ns[i]`) and
+    ignored otherwise. Raises `InvalidTrajectoryFile(source, problem, line)` for any bad input.
+    """
+    layout = _LAYOUTS[as_format(fmt)]
+    text = _decode(text, source)
+    if "\x00" in text:
+        raise InvalidTrajectoryFile(
+            source,
+            "binary data (NUL byte), not a text trajectory file",
+            text.count("\n", 0, text.index("\x00")) + 1,
+        )
+    table: _Table | None = None
+    try:
+        try:
+            table = _fast_table(text, layout)
+            return _build(table, layout, times_ns)
+        except _FastPathMiss:
+            table = _slow_table(text, layout)
+            return _build(table, layout, times_ns)
+    except _Problem as problem:
+        raise InvalidTrajectoryFile(source, problem.problem, _line_of(problem, table, text, layout)) from None
+
+
+def read_trajectory(
+    path: str | Path, fmt: TrajectoryFormat | str = "tum", *, times_ns: IntArray | None = None
+) -> Trajectory:
+    """Read a trajectory file; see `parse_trajectory`."""
+    try:
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        raise InvalidTrajectoryFile(path, f"cannot read: {exc.strerror or exc}") from None
+    return parse_trajectory(data, fmt, source=str(path), times_ns=times_ns)
+
+
+# ---------------------------------------------------------------------------------------------
+# Timestamp files (KITTI times.txt, DRIVE image_timestamps.txt)
+
+
+def parse_timestamps(text: str | bytes, *, source: str = "<input>") -> IntArray:
+    """One timestamp per line -> int64 ns. Seconds vs nanoseconds is detected from the text.
+
+    Tokens with a decimal point or exponent are seconds (KITTI's `times.txt` writes `1.036630e-01`).
+    All-integer files are nanoseconds when they look like it (a value >= 1e11 or a median step >=
+    1000), else whole seconds. Stamps must be strictly increasing.
+    """
+    text = _decode(text, source)
+    rows: list[tuple[int, str]] = []
+    for number, raw in enumerate(text.split("\n"), start=1):
+        tokens = raw.split("#", 1)[0].split()
+        if not tokens:
+            continue
+        if len(tokens) != 1:
+            raise InvalidTrajectoryFile(source, f"expected 1 timestamp per line, found {len(tokens)}", number)
+        rows.append((number, tokens[0]))
+    if not rows:
+        raise InvalidTrajectoryFile(source, "empty file: no timestamps")
+    tokens = [token for _, token in rows]
+    integral = all(token.lstrip("+-").isdigit() for token in tokens)
+    try:
+        if integral:
+            as_int = _decimal_tokens_to_int(tokens, 0)
+            looks_ns = as_int.size > 0 and (
+                int(np.abs(as_int).max()) >= MAX_SECONDS
+                or (as_int.size >= 2 and float(np.median(np.diff(as_int))) >= 1000)
+            )
+            t_ns = as_int if looks_ns else as_int * 1_000_000_000
+        else:
+            t_ns = _decimal_tokens_to_int(tokens, 9)
+        step = np.diff(t_ns)
+        bad = np.flatnonzero(step <= 0)
+        if bad.size:
+            kind = "duplicate" if step[bad[0]] == 0 else "decreasing"
+            raise _Problem(f"{kind} timestamp: timestamps must be strictly increasing", row=int(bad[0]) + 1)
+    except _Problem as problem:
+        line = rows[problem.row][0] if problem.row is not None else None
+        raise InvalidTrajectoryFile(source, problem.problem, line) from None
+    return t_ns
+
+
+def read_timestamps(path: str | Path) -> IntArray:
+    """Read a timestamps file; see `parse_timestamps`."""
+    try:
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        raise InvalidTrajectoryFile(path, f"cannot read: {exc.strerror or exc}") from None
+    return parse_timestamps(data, source=str(path))
+
+
+# ---------------------------------------------------------------------------------------------
+# Writing
+
+
+def _ns_to_decimal(t_ns: IntArray, digits: int) -> list[str]:
+    """int64 ns -> exact decimal strings in units of 10^digits ns (9: seconds, 3: us, 0: ns)."""
+    if digits == 0:
+        return [str(t) for t in t_ns.tolist()]
+    scale = 10**digits
+    out = []
+    for t in t_ns.tolist():
+        sign = "-" if t < 0 else ""
+        whole, frac = divmod(abs(t), scale)
+        out.append(f"{sign}{whole}.{frac:0{digits}d}")
+    return out
+
+
+def format_trajectory(traj: Trajectory, fmt: TrajectoryFormat | str = "tum") -> str:
+    """Text of `traj` in `fmt`: exact timestamps, shortest round-trip (repr) floats.
+
+    KITTI output holds no timestamps (write them separately with `format_timestamps`).
+    """
+    f = as_format(fmt)
+    p = traj.positions.tolist()
+    q = traj.quat_xyzw.tolist()
+    lines: list[str] = []
+    if f is TrajectoryFormat.KITTI:
+        from app.scoring.geometry import quat_to_matrix
+
+        R = quat_to_matrix(traj.quat_xyzw) if len(traj) else np.zeros((0, 3, 3))
+        M = np.concatenate([R, traj.positions[:, :, None]], axis=2).reshape(-1, 12).tolist()
+        lines = [" ".join(repr(v) for v in row) for row in M]
+    elif f is TrajectoryFormat.TUM:
+        stamps = _ns_to_decimal(traj.t_ns, 9)
+        lines = [
+            f"{t} {x!r} {y!r} {z!r} {qx!r} {qy!r} {qz!r} {qw!r}"
+            for t, (x, y, z), (qx, qy, qz, qw) in zip(stamps, p, q, strict=True)
+        ]
+    elif f is TrajectoryFormat.EUROC:
+        stamps = _ns_to_decimal(traj.t_ns, 0)
+        lines = ["#timestamp [ns],p_x [m],p_y [m],p_z [m],q_w [],q_x [],q_y [],q_z []"]
+        lines += [
+            f"{t},{x!r},{y!r},{z!r},{qw!r},{qx!r},{qy!r},{qz!r}"
+            for t, (x, y, z), (qx, qy, qz, qw) in zip(stamps, p, q, strict=True)
+        ]
+    else:
+        stamps = _ns_to_decimal(traj.t_ns, 3)
+        lines = [
+            f"{t} {x!r} {y!r} {z!r} {qw!r} {qx!r} {qy!r} {qz!r}"
+            for t, (x, y, z), (qx, qy, qz, qw) in zip(stamps, p, q, strict=True)
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def format_timestamps(t_ns: NDArray[np.integer], unit: str = "s") -> str:
+    """One stamp per line, exact: `unit` "s" (decimal seconds) or "ns" (integers)."""
+    digits = 9 if unit == "s" else 0
+    return "\n".join(_ns_to_decimal(np.asarray(t_ns, dtype=np.int64), digits)) + "\n"
+
+
+def write_trajectory(path: str | Path, traj: Trajectory, fmt: TrajectoryFormat | str = "tum") -> None:
+    Path(path).write_text(format_trajectory(traj, fmt), encoding="utf-8")

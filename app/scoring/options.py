@@ -1,0 +1,131 @@
+"""How a trajectory is scored: the option values of `drivebench evaluate` (DESIGN.md §4.2–4.6, §9).
+
+The defaults are the benchmark's protocol (one-to-one association within 20 ms, 4-DOF `posyaw`
+alignment, RPE over Δ = 2 s on ground-truth separations, KITTI drift lengths). Setting
+`association=NEAREST, max_diff_s=0.01, rpe_pairs=CONSECUTIVE, rpe_pairs_from=EST` reproduces evo's
+`evo_ape` / `evo_rpe` defaults.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import StrEnum
+
+from app.scoring.errors import ScoringError
+
+
+class Alignment(StrEnum):
+    """Transform applied to the estimate before errors are taken (§4.3)."""
+
+    NONE = "none"
+    SE3 = "se3"
+    SIM3 = "sim3"
+    POSYAW = "posyaw"
+    ORIGIN = "origin"
+
+
+class AssociationMethod(StrEnum):
+    """How estimate poses are matched to reference poses by time (§4.2)."""
+
+    ONE_TO_ONE = "one-to-one"
+    NEAREST = "nearest"
+
+
+class RpeUnit(StrEnum):
+    """Unit of the RPE separation Δ: seconds, metres of path length, or frames (§4.5)."""
+
+    SECONDS = "s"
+    METRES = "m"
+    FRAMES = "f"
+
+
+class RpePairs(StrEnum):
+    """`all`: every matched pose starts a pair; `consecutive`: evo's non-overlapping chain."""
+
+    ALL = "all"
+    CONSECUTIVE = "consecutive"
+
+
+class PairsFrom(StrEnum):
+    """Trajectory on which RPE separations (time, path length) are measured."""
+
+    REF = "ref"
+    EST = "est"
+
+
+DEFAULT_DRIFT_LENGTHS_M: tuple[float, ...] = (10.0, 20.0, 50.0, 100.0, 200.0)
+
+
+@dataclass(frozen=True)
+class EvaluationOptions:
+    """All knobs of one trajectory evaluation; validated on construction.
+
+    `max_diff_s` and `offset_s` are seconds (offset is added to the estimate's timestamps before
+    association); `rpe_delta` is in `rpe_unit`; `drift_lengths_m` are segment lengths in metres.
+    """
+
+    align: Alignment = Alignment.POSYAW
+    association: AssociationMethod = AssociationMethod.ONE_TO_ONE
+    max_diff_s: float = 0.02
+    offset_s: float = 0.0
+    rpe_delta: float = 2.0
+    rpe_unit: RpeUnit = RpeUnit.SECONDS
+    rpe_pairs: RpePairs = RpePairs.ALL
+    rpe_pairs_from: PairsFrom = PairsFrom.REF
+    drift_lengths_m: tuple[float, ...] = DEFAULT_DRIFT_LENGTHS_M
+
+    def __post_init__(self) -> None:
+        # Accept plain strings (from YAML or JSON) but store the enums.
+        for name, enum in (
+            ("align", Alignment),
+            ("association", AssociationMethod),
+            ("rpe_unit", RpeUnit),
+            ("rpe_pairs", RpePairs),
+            ("rpe_pairs_from", PairsFrom),
+        ):
+            value = getattr(self, name)
+            try:
+                object.__setattr__(self, name, enum(value))
+            except ValueError:
+                choices = ", ".join(member.value for member in enum)
+                raise ScoringError(f"option {name}: {value!r} is not one of {choices}") from None
+        if not (math.isfinite(self.max_diff_s) and self.max_diff_s >= 0.0):
+            raise ScoringError(f"option max_diff_s: must be a finite number >= 0, got {self.max_diff_s!r}")
+        if not math.isfinite(self.offset_s):
+            raise ScoringError(f"option offset_s: must be finite, got {self.offset_s!r}")
+        if not (math.isfinite(self.rpe_delta) and self.rpe_delta > 0.0):
+            raise ScoringError(f"option rpe_delta: must be a finite number > 0, got {self.rpe_delta!r}")
+        if self.rpe_unit is RpeUnit.FRAMES and self.rpe_delta != int(self.rpe_delta):
+            raise ScoringError(f"option rpe_delta: must be a whole number of frames, got {self.rpe_delta!r}")
+        lengths = tuple(float(x) for x in self.drift_lengths_m)
+        if not lengths:
+            raise ScoringError("option drift_lengths_m: needs at least one segment length")
+        if any(not (math.isfinite(x) and x > 0.0) for x in lengths):
+            raise ScoringError(f"option drift_lengths_m: lengths must be finite and > 0, got {lengths}")
+        if len(set(lengths)) != len(lengths):
+            raise ScoringError(f"option drift_lengths_m: duplicate lengths in {lengths}")
+        object.__setattr__(self, "drift_lengths_m", lengths)
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready view (enum values as their strings)."""
+        return {
+            "align": self.align.value,
+            "association": self.association.value,
+            "max_diff_s": self.max_diff_s,
+            "offset_s": self.offset_s,
+            "rpe_delta": self.rpe_delta,
+            "rpe_unit": self.rpe_unit.value,
+            "rpe_pairs": self.rpe_pairs.value,
+            "rpe_pairs_from": self.rpe_pairs_from.value,
+            "drift_lengths_m": list(self.drift_lengths_m),
+        }
+
+
+EVO_COMPATIBLE = EvaluationOptions(
+    association=AssociationMethod.NEAREST,
+    max_diff_s=0.01,
+    rpe_pairs=RpePairs.CONSECUTIVE,
+    rpe_pairs_from=PairsFrom.EST,
+)
+"""evo's defaults for association and RPE pairing (alignment and Δ still to be chosen)."""
