@@ -1,0 +1,148 @@
+"""Database engine and sessions, created per process (never at import).
+
+`create_db_engine(url)` builds an engine for SQLite (embedded default) or PostgreSQL (production).
+On SQLite every connection gets WAL journaling (readers never block the writer), enforced foreign
+keys and a busy timeout, and SQLAlchemy (not the driver) emits `BEGIN`, so that a transaction can ask
+for the write lock up front with `BEGIN IMMEDIATE` (see `lock_for_write`).
+
+Exactly two places commit: the API's request session dependency (`app.core.deps`) and the worker's
+session scope (`session_scope` here). Services and repositories never commit.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+from sqlalchemy import Engine, create_engine, event, text
+from sqlalchemy.engine import make_url
+from sqlalchemy.orm import Session, sessionmaker
+
+SQLITE_BUSY_TIMEOUT_MS = 30_000
+_SQLITE_BEGIN_OPTION = "drivebench_sqlite_begin"
+
+
+def create_db_engine(url: str, *, echo: bool = False, pool_size: int = 5) -> Engine:
+    """An engine for `url`: `sqlite:///path` or `postgresql://...` (always driven by psycopg 3)."""
+    parsed = make_url(url)
+    if parsed.drivername in ("postgresql", "postgres"):
+        parsed = parsed.set(drivername="postgresql+psycopg")
+    if parsed.get_backend_name() == "sqlite":
+        database = parsed.database or ""
+        if database and database != ":memory:" and not database.startswith("file:"):
+            from pathlib import Path
+
+            Path(database).parent.mkdir(parents=True, exist_ok=True)
+        engine = create_engine(
+            parsed,
+            echo=echo,
+            connect_args={"check_same_thread": False, "timeout": SQLITE_BUSY_TIMEOUT_MS / 1000},
+        )
+        _configure_sqlite(engine)
+        return engine
+    return create_engine(parsed, echo=echo, pool_pre_ping=True, pool_size=pool_size, max_overflow=pool_size)
+
+
+def _configure_sqlite(engine: Engine) -> None:
+    @event.listens_for(engine, "connect")
+    def _on_connect(dbapi_connection: Any, _record: Any) -> None:
+        # Autocommit at the driver level: SQLAlchemy's "begin" event below emits BEGIN itself, so the
+        # driver's implicit, late BEGIN (which breaks SAVEPOINT and lock upgrades) never happens.
+        dbapi_connection.isolation_level = None
+        cursor = dbapi_connection.cursor()
+        cursor.execute("PRAGMA journal_mode=WAL")
+        cursor.execute("PRAGMA foreign_keys=ON")
+        cursor.execute(f"PRAGMA busy_timeout={SQLITE_BUSY_TIMEOUT_MS}")
+        cursor.execute("PRAGMA synchronous=NORMAL")
+        cursor.close()
+
+    @event.listens_for(engine, "begin")
+    def _on_begin(conn: Any) -> None:
+        mode = conn.get_execution_options().get(_SQLITE_BEGIN_OPTION, "DEFERRED")
+        conn.exec_driver_sql(f"BEGIN {mode}")
+
+
+def is_sqlite(db: Session) -> bool:
+    bind = db.get_bind()
+    return bind.dialect.name == "sqlite"
+
+
+def lock_for_write(db: Session) -> None:
+    """Make the session's transaction a writer from its first statement.
+
+    SQLite: starts the transaction with `BEGIN IMMEDIATE`, which takes the database write lock now
+    (waiting up to the busy timeout), so that a read-check-write sequence (quota counting) cannot
+    interleave with another writer. Must be called before the session runs any statement.
+    PostgreSQL: nothing to do here; repositories lock the rows they guard with SELECT ... FOR UPDATE.
+    """
+    if not is_sqlite(db):
+        return
+    if db.in_transaction():
+        raise RuntimeError("lock_for_write() must be called before the session's first statement")
+    db.connection(execution_options={_SQLITE_BEGIN_OPTION: "IMMEDIATE"})
+
+
+def create_session_factory(engine: Engine) -> sessionmaker[Session]:
+    """Sessions that keep loaded attributes after commit (responses are built after the commit)."""
+    return sessionmaker(bind=engine, expire_on_commit=False, autoflush=True)
+
+
+@contextmanager
+def session_scope(factory: sessionmaker[Session]) -> Iterator[Session]:
+    """One unit of work outside a request (worker task, CLI command): commit on success, else roll back."""
+    db = factory()
+    try:
+        yield db
+        db.commit()
+    except BaseException:
+        db.rollback()
+        raise
+    finally:
+        db.close()
+
+
+def ping(db: Session) -> None:
+    """Raises if the database cannot answer a trivial query."""
+    db.execute(text("SELECT 1"))
+
+
+class Database:
+    """A process's engine and session factory, created lazily from a URL on first use.
+
+    The API creates one in its lifespan, the worker in `worker_process_init`, the CLI per command.
+    """
+
+    def __init__(self, url: str, *, echo: bool = False) -> None:
+        self.url = url
+        self.echo = echo
+        self._engine: Engine | None = None
+        self._factory: sessionmaker[Session] | None = None
+        self._lock = threading.Lock()
+
+    @property
+    def engine(self) -> Engine:
+        with self._lock:
+            if self._engine is None:
+                self._engine = create_db_engine(self.url, echo=self.echo)
+                self._factory = create_session_factory(self._engine)
+            return self._engine
+
+    @property
+    def session_factory(self) -> sessionmaker[Session]:
+        self.engine  # noqa: B018 - creates the factory on first use
+        assert self._factory is not None
+        return self._factory
+
+    @contextmanager
+    def session(self) -> Iterator[Session]:
+        with session_scope(self.session_factory) as db:
+            yield db
+
+    def dispose(self) -> None:
+        with self._lock:
+            if self._engine is not None:
+                self._engine.dispose()
+            self._engine = None
+            self._factory = None

@@ -1,0 +1,46 @@
+"""The ORM: one import point (Alembic's env.py and the app import `Base` and every model from here)."""
+
+from app.models.accounts import ApiToken, User
+from app.models.base import Base, UTCDateTime, utcnow
+from app.models.benchmarks import (
+    Benchmark,
+    BenchmarkSession,
+    GroundTruthArray,
+    GroundTruthVersion,
+    Track,
+    TrackSession,
+)
+from app.models.files import StoredFile
+from app.models.submissions import (
+    ACTIVE_STATUSES,
+    AggregateResult,
+    Method,
+    QuotaCounter,
+    RuleEvent,
+    SessionResult,
+    Submission,
+    SubmissionStatus,
+)
+
+__all__ = [
+    "ACTIVE_STATUSES",
+    "AggregateResult",
+    "ApiToken",
+    "Base",
+    "Benchmark",
+    "BenchmarkSession",
+    "GroundTruthArray",
+    "GroundTruthVersion",
+    "Method",
+    "QuotaCounter",
+    "RuleEvent",
+    "SessionResult",
+    "StoredFile",
+    "Submission",
+    "SubmissionStatus",
+    "Track",
+    "TrackSession",
+    "UTCDateTime",
+    "User",
+    "utcnow",
+]

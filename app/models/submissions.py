@@ -1,0 +1,182 @@
+"""Methods, submissions, their results (versioned, with history) and the quota/rule ledger."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from enum import StrEnum
+from typing import Any
+
+from sqlalchemy import (
+    JSON,
+    Boolean,
+    CheckConstraint,
+    Float,
+    ForeignKey,
+    Index,
+    Integer,
+    String,
+    Text,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import Mapped, mapped_column, relationship
+
+from app.models.accounts import User
+from app.models.base import Base, UTCDateTime, utcnow
+from app.models.benchmarks import Track
+
+
+class SubmissionStatus(StrEnum):
+    """Lifecycle (DESIGN §6): received → queued → running → scored, or rejected/failed/cancelled/withdrawn."""
+
+    RECEIVED = "received"
+    QUEUED = "queued"
+    RUNNING = "running"
+    SCORED = "scored"
+    REJECTED = "rejected"
+    FAILED = "failed"
+    CANCELLED = "cancelled"
+    WITHDRAWN = "withdrawn"
+
+
+ACTIVE_STATUSES = (SubmissionStatus.RECEIVED, SubmissionStatus.QUEUED, SubmissionStatus.RUNNING)
+_STATUS_SQL = ", ".join(f"'{s.value}'" for s in SubmissionStatus)
+
+
+class Method(Base):
+    """A user's method, with KITTI-style metadata (setting = sensors used, runtime, hardware)."""
+
+    __tablename__ = "methods"
+    __table_args__ = (UniqueConstraint("user_id", "name"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    user_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"), index=True)
+    name: Mapped[str] = mapped_column(String(100))
+    setting: Mapped[str] = mapped_column(String(100), default="")
+    description: Mapped[str] = mapped_column(Text, default="")
+    runtime_s: Mapped[float | None] = mapped_column(Float)
+    hardware: Mapped[str] = mapped_column(String(200), default="")
+    paper_url: Mapped[str] = mapped_column(String(500), default="")
+    code_url: Mapped[str] = mapped_column(String(500), default="")
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow, onupdate=utcnow)
+
+    user: Mapped[User] = relationship()
+
+
+class Submission(Base):
+    """One upload for one track. The archive is a stored file; results are rows keyed by versions."""
+
+    __tablename__ = "submissions"
+    __table_args__ = (
+        CheckConstraint(f"status IN ({_STATUS_SQL})", name="status"),
+        Index("ix_submissions_status_queued_at", "status", "queued_at"),
+        Index("ix_submissions_user_id_track_id_created_at", "user_id", "track_id", "created_at"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    user_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"))
+    method_id: Mapped[int] = mapped_column(ForeignKey("methods.id", ondelete="CASCADE"), index=True)
+    track_id: Mapped[int] = mapped_column(ForeignKey("tracks.id", ondelete="CASCADE"), index=True)
+    status: Mapped[str] = mapped_column(String(16), default=SubmissionStatus.RECEIVED.value)
+    format: Mapped[str] = mapped_column(String(16))
+    description: Mapped[str] = mapped_column(Text, default="")
+    archive_file_id: Mapped[int] = mapped_column(ForeignKey("stored_files.id"))
+    archive_filename: Mapped[str] = mapped_column(String(255))
+    # The archive's members mapped to sessions at upload: {"<member>": "<session name>"}.
+    manifest: Mapped[dict[str, Any]] = mapped_column(JSON)
+
+    anonymous: Mapped[bool] = mapped_column(Boolean, default=False)
+    published: Mapped[bool] = mapped_column(Boolean, default=False)
+    hidden: Mapped[bool] = mapped_column(Boolean, default=False)
+    flagged: Mapped[bool] = mapped_column(Boolean, default=False)
+    verified: Mapped[bool] = mapped_column(Boolean, default=False)
+    is_baseline: Mapped[bool] = mapped_column(Boolean, default=False)
+
+    error: Mapped[str | None] = mapped_column(Text)
+    attempts: Mapped[int] = mapped_column(Integer, default=0)
+    worker_id: Mapped[str | None] = mapped_column(String(200))
+    lease_expires_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    queued_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    last_sent_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    started_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    published_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    withdrawn_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    expires_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+
+    user: Mapped[User] = relationship()
+    method: Mapped[Method] = relationship()
+    track: Mapped[Track] = relationship()
+
+
+class SessionResult(Base):
+    """Scores of one session of one submission against one ground-truth version with one scorer version."""
+
+    __tablename__ = "session_results"
+    __table_args__ = (UniqueConstraint("submission_id", "session_id", "gt_version_id", "scorer_version"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    submission_id: Mapped[int] = mapped_column(ForeignKey("submissions.id", ondelete="CASCADE"), index=True)
+    session_id: Mapped[int] = mapped_column(ForeignKey("benchmark_sessions.id", ondelete="CASCADE"))
+    gt_version_id: Mapped[int] = mapped_column(ForeignKey("ground_truth_versions.id", ondelete="CASCADE"))
+    scorer_version: Mapped[str] = mapped_column(String(32))
+    ok: Mapped[bool] = mapped_column(Boolean)
+    error: Mapped[str | None] = mapped_column(Text)
+    metrics: Mapped[dict[str, Any]] = mapped_column(JSON)
+    series_file_id: Mapped[int | None] = mapped_column(ForeignKey("stored_files.id"))
+    plot_file_id: Mapped[int | None] = mapped_column(ForeignKey("stored_files.id"))
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class AggregateResult(Base):
+    """Pooled scores of one submission for one (ground-truth version, scorer version); history is kept.
+
+    `rank_value` is the track's ranking metric (odometry: pooled drift t_err %, lower better; mapping:
+    mean ATE RMSE m, lower better; place recognition: pooled N_tp/L per m, higher better).
+    """
+
+    __tablename__ = "aggregate_results"
+    __table_args__ = (UniqueConstraint("submission_id", "gt_version_id", "scorer_version"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    submission_id: Mapped[int] = mapped_column(ForeignKey("submissions.id", ondelete="CASCADE"), index=True)
+    gt_version_id: Mapped[int] = mapped_column(
+        ForeignKey("ground_truth_versions.id", ondelete="CASCADE"), index=True
+    )
+    scorer_version: Mapped[str] = mapped_column(String(32))
+    complete: Mapped[bool] = mapped_column(Boolean)
+    n_sessions: Mapped[int] = mapped_column(Integer)
+    n_failed: Mapped[int] = mapped_column(Integer)
+    rank_value: Mapped[float | None] = mapped_column(Float)
+    metrics: Mapped[dict[str, Any]] = mapped_column(JSON)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class QuotaCounter(Base):
+    """The row a quota check locks (SELECT ... FOR UPDATE) so concurrent uploads of one user serialise."""
+
+    __tablename__ = "quota_counters"
+
+    user_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"), primary_key=True)
+    track_id: Mapped[int] = mapped_column(ForeignKey("tracks.id", ondelete="CASCADE"), primary_key=True)
+    accepted_total: Mapped[int] = mapped_column(Integer, default=0)
+    last_accepted_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+
+
+class RuleEvent(Base):
+    """Ledger of rule-relevant events: accepted, rejected, failed, withdrawn, quota refusals, rescoring."""
+
+    __tablename__ = "rule_events"
+    __table_args__ = (
+        Index("ix_rule_events_user_id_track_id_created_at", "user_id", "track_id", "created_at"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    user_id: Mapped[int | None] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"))
+    track_id: Mapped[int | None] = mapped_column(ForeignKey("tracks.id", ondelete="CASCADE"))
+    submission_id: Mapped[int | None] = mapped_column(ForeignKey("submissions.id", ondelete="CASCADE"))
+    kind: Mapped[str] = mapped_column(String(32))
+    detail: Mapped[str] = mapped_column(Text, default="")
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
