@@ -1,0 +1,242 @@
+"""Running the service: `serve` (embedded default), `api`, `worker`, `sweeper` (production processes),
+and the API client commands `submit` and `status`.
+
+`app/` never imports `worker/`: the worker and sweeper commands replace this process with
+`python -m celery -A worker.celery_app ...` / `python -m worker.sweeper` (exec, so signals from a
+process manager or `docker stop` reach Celery directly).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+from app.core.errors import UserError
+
+
+def _exec(argv: list[str]) -> int:
+    """Replace this process with `argv` (never returns on success)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    try:
+        os.execv(argv[0], argv)
+    except OSError as exc:  # pragma: no cover - only when the interpreter vanished
+        raise UserError(f"cannot start {' '.join(argv)}: {exc}") from exc
+    return 1  # pragma: no cover
+
+
+def celery_worker_argv(args: argparse.Namespace) -> list[str]:
+    """The `celery worker` command line `drivebench worker` runs."""
+    argv = [
+        sys.executable,
+        "-m",
+        "celery",
+        "-A",
+        "worker.celery_app",
+        "worker",
+        "--loglevel",
+        args.loglevel,
+        "--concurrency",
+        str(args.concurrency),
+        # Gossip/mingle/event heartbeats are cluster chatter the service does not use (health pings
+        # workers directly); they cost a broadcast round per worker start.
+        "--without-gossip",
+        "--without-mingle",
+        "--without-heartbeat",
+    ]
+    if args.hostname:
+        argv += ["--hostname", args.hostname]
+    if args.max_tasks_per_child:
+        argv += ["--max-tasks-per-child", str(args.max_tasks_per_child)]
+    return argv
+
+
+def celery_beat_argv(args: argparse.Namespace) -> list[str]:
+    schedule = args.schedule or os.path.join(os.environ.get("TMPDIR", "/tmp"), "drivebench-beat-schedule")
+    return [
+        sys.executable,
+        "-m",
+        "celery",
+        "-A",
+        "worker.celery_app",
+        "beat",
+        "--loglevel",
+        args.loglevel,
+        "--schedule",
+        schedule,
+    ]
+
+
+def sweeper_loop_argv(args: argparse.Namespace) -> list[str]:
+    argv = [sys.executable, "-m", "worker.sweeper", "--interval", f"{args.interval:g}"]
+    if args.once:
+        argv.append("--once")
+    return argv
+
+
+def run_serve(args: argparse.Namespace) -> int:
+    from app.embedded import EmbeddedConfig, serve
+
+    config = EmbeddedConfig(
+        host=args.host, port=args.port, data_dir=Path(args.data_dir).resolve(), workers=args.workers
+    )
+    return serve(config)
+
+
+def run_api(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    uvicorn.run(
+        "app.main:create_app",
+        factory=True,
+        host=args.host,
+        port=args.port,
+        workers=args.workers,
+        proxy_headers=args.proxy_headers,
+        forwarded_allow_ips=args.forwarded_allow_ips,
+        log_level=args.loglevel.lower(),
+    )
+    return 0
+
+
+def run_worker(args: argparse.Namespace) -> int:
+    return _exec(celery_worker_argv(args))
+
+
+def run_sweeper(args: argparse.Namespace) -> int:
+    if args.beat:
+        return _exec(celery_beat_argv(args))
+    return _exec(sweeper_loop_argv(args))
+
+
+def run_submit(args: argparse.Namespace) -> int:
+    from app.client import ClientConfig, DrivebenchClient, exit_code_for, format_status
+
+    metadata = {
+        key: str(value)
+        for key, value in {
+            "description": args.description,
+            "setting": args.setting,
+            "runtime_s": args.runtime_s,
+            "hardware": args.hardware,
+            "paper_url": args.paper_url,
+            "code_url": args.code_url,
+            "anonymous": "true" if args.anonymous else None,
+        }.items()
+        if value is not None
+    }
+    config = ClientConfig.resolve(args.server, args.token)
+    with DrivebenchClient(config) as client:
+        body = client.submit(
+            Path(args.archive), track=args.track, method_name=args.method, fmt=args.format, metadata=metadata
+        )
+        print(f"submission {body['id']}: {body['status']}  {body.get('url', '')}".rstrip(), flush=True)
+        if not args.wait:
+            return 0
+        final = client.wait(
+            int(body["id"]),
+            timeout_s=args.timeout,
+            poll_s=args.poll,
+            on_change=lambda status: print(f"  status: {status}", flush=True),
+        )
+    print(format_status(final))
+    return exit_code_for(str(final.get("status")))
+
+
+def run_status(args: argparse.Namespace) -> int:
+    from app.client import ClientConfig, DrivebenchClient, format_status
+
+    config = ClientConfig.resolve(args.server, args.token)
+    with DrivebenchClient(config) as client:
+        body = client.status(args.id)
+    print(format_status(body))
+    return 0
+
+
+def _client_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--server", help="server URL (default $DRIVEBENCH_SERVER or http://127.0.0.1:8000)")
+    parser.add_argument("--token", help="API token (default $DRIVEBENCH_TOKEN)")
+
+
+def register(subparsers: Any) -> None:
+    serve = subparsers.add_parser(
+        "serve",
+        help="run the whole service on this machine (SQLite, embedded broker, supervised workers)",
+        description="Embedded default: everything under --data-dir; first start generates and loads the "
+        "demo benchmark, scores the baselines and prints admin credentials once. Ctrl-C stops it.",
+    )
+    serve.add_argument("--host", default="127.0.0.1", help="interface to listen on (default 127.0.0.1)")
+    serve.add_argument("--port", type=int, default=8000, help="HTTP port (default 8000)")
+    serve.add_argument(
+        "--data-dir", default="drivebench-data", help="database, broker and logs (default ./drivebench-data)"
+    )
+    serve.add_argument("--workers", type=int, default=1, help="scoring worker processes (default 1)")
+    serve.set_defaults(handler=run_serve)
+
+    api = subparsers.add_parser("api", help="production: the HTTP API (uvicorn), configured by environment")
+    api.add_argument("--host", default="0.0.0.0", help="interface (default 0.0.0.0)")
+    api.add_argument("--port", type=int, default=8000, help="HTTP port (default 8000)")
+    api.add_argument("--workers", type=int, default=1, help="uvicorn worker processes (default 1)")
+    api.add_argument(
+        "--proxy-headers", action="store_true", help="trust X-Forwarded-* from --forwarded-allow-ips"
+    )
+    api.add_argument("--forwarded-allow-ips", default="127.0.0.1", help="proxies trusted for X-Forwarded-*")
+    api.add_argument("--loglevel", default="info", help="log level (default info)")
+    api.set_defaults(handler=run_api)
+
+    worker = subparsers.add_parser(
+        "worker", help="production: a Celery scoring worker (python -m celery -A worker.celery_app worker)"
+    )
+    worker.add_argument("--concurrency", type=int, default=1, help="pool processes (default 1)")
+    worker.add_argument("--hostname", help="Celery node name (default celery@HOST)")
+    worker.add_argument("--loglevel", default="INFO", help="log level (default INFO)")
+    worker.add_argument(
+        "--max-tasks-per-child",
+        type=int,
+        default=0,
+        help="recycle a pool process after N tasks",
+    )
+    worker.set_defaults(handler=run_worker)
+
+    sweeper = subparsers.add_parser(
+        "sweeper",
+        help="production: re-send lost queued work, re-queue expired leases",
+    )
+    sweeper.add_argument("--interval", type=float, default=30.0, help="seconds between passes (default 30)")
+    sweeper.add_argument("--once", action="store_true", help="run one pass and exit")
+    sweeper.add_argument(
+        "--beat",
+        action="store_true",
+        help="run Celery beat (schedules submissions.sweep on workers)",
+    )
+    sweeper.add_argument("--schedule", help="Celery beat schedule file (with --beat)")
+    sweeper.add_argument("--loglevel", default="INFO", help="log level for --beat (default INFO)")
+    sweeper.set_defaults(handler=run_sweeper)
+
+    submit = subparsers.add_parser("submit", help="upload a submission to a drivebench server")
+    submit.add_argument("archive", help="zip of <session>.txt files, or one trajectory file")
+    submit.add_argument("--track", required=True, help="track name")
+    submit.add_argument("--method", required=True, help="method name")
+    submit.add_argument(
+        "--format", default="tum", choices=["tum", "kitti", "euroc", "drive"], help="trajectory format"
+    )
+    _client_options(submit)
+    submit.add_argument("--wait", action="store_true", help="poll until scored and print the results")
+    submit.add_argument("--timeout", type=float, default=600.0, help="seconds --wait waits (default 600)")
+    submit.add_argument("--poll", type=float, default=1.0, help="seconds between polls (default 1)")
+    submit.add_argument("--description")
+    submit.add_argument("--setting", help="sensors used, e.g. mono+IMU")
+    submit.add_argument("--runtime-s", dest="runtime_s", type=float)
+    submit.add_argument("--hardware")
+    submit.add_argument("--paper-url", dest="paper_url")
+    submit.add_argument("--code-url", dest="code_url")
+    submit.add_argument("--anonymous", action="store_true")
+    submit.set_defaults(handler=run_submit)
+
+    status = subparsers.add_parser("status", help="status and results of a submission")
+    status.add_argument("id", type=int, help="submission id")
+    _client_options(status)
+    status.set_defaults(handler=run_status)

@@ -1,0 +1,604 @@
+"""The embedded default: `drivebench serve` runs the whole service on one machine, supervised.
+
+Everything lives under the data directory (default `./drivebench-data`):
+
+```
+drivebench.db          SQLite database (all state, all files: DESIGN.md §2)
+broker/                kombu filesystem transport: queue/, control/, processed/
+benchmark/             the generated demo benchmark (first start only)
+logs/<child>.log       output of each supervised process
+secret_key             the signing key, created once (mode 0600)
+state.json             which first-start steps are done (so a restart never redoes them)
+serve.lock             held while a supervisor runs on this directory
+```
+
+The supervisor starts real processes, exactly as production runs them, only with SQLite and the
+filesystem transport: the API (uvicorn), N Celery workers (prefork, one pool process each, so the
+time limits apply) and the sweeper loop. A child that exits is restarted with backoff. SIGINT or
+SIGTERM stops them all: SIGTERM to each child's process group, then SIGKILL to whatever is left
+after the grace period, so no orphan survives (Celery's pool processes are in their worker's group).
+
+First start (nothing in `state.json` yet): migrations, `dataset generate --preset demo`, `dataset
+load`, an admin account with a random password and an API token (printed once), then, once the API
+answers, the generated baselines are submitted through the REST API like any user's submission.
+This module never imports `worker/`: it starts processes by command line.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import os
+import secrets
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+from urllib.parse import unquote, urlsplit
+
+from app.core.errors import UserError
+
+DEFAULT_DATA_DIR = Path("drivebench-data")
+ADMIN_NAME = "admin"
+ADMIN_EMAIL = "admin@localhost"
+DEMO_PRESET = "demo"
+
+#: Seconds a child gets between SIGTERM and SIGKILL on shutdown.
+STOP_GRACE_S = 10.0
+#: Seconds `serve` waits for the API to answer /api/v1/health before giving up.
+HEALTH_TIMEOUT_S = 90.0
+#: A child that exits sooner than this after starting counts as a crash loop step.
+FAST_EXIT_S = 10.0
+#: After this many consecutive fast exits of the API, serve gives up (port taken, broken config).
+MAX_FAST_API_EXITS = 3
+#: Restart backoff: min(RESTART_CAP_S, RESTART_BASE_S * 2**consecutive_fast_exits) seconds.
+RESTART_BASE_S = 1.0
+RESTART_CAP_S = 30.0
+#: Sweeper pass interval in the embedded default, seconds.
+SWEEPER_INTERVAL_S = 5.0
+#: Taken broker messages older than this are deleted from broker/processed/.
+PROCESSED_RETENTION_S = 3600.0
+
+# The kombu filesystem transport's poll period, seconds: workers and pings wait on it.
+FILESYSTEM_POLLING_INTERVAL_S = 0.2
+
+
+def filesystem_broker_dir(broker_url: str) -> Path | None:
+    """`filesystem:///abs/dir` → Path('/abs/dir'); None for any other broker URL."""
+    parts = urlsplit(broker_url)
+    if parts.scheme != "filesystem":
+        return None
+    path = unquote(parts.path)
+    if not path or path == "/":
+        raise UserError(
+            f"BROKER_URL={broker_url!r}: the filesystem transport needs a folder, e.g. filesystem:///srv/broker"
+        )
+    return Path(path)
+
+
+def filesystem_transport_options(broker_url: str) -> dict[str, Any] | None:
+    """kombu transport options for a `filesystem:///DIR` broker URL (None for other brokers).
+
+    Every process that sends or receives (API, sweeper, workers) must use the same options. One folder
+    serves both directions, so what a producer writes is what a consumer reads. Taken messages are
+    renamed into `processed/` on the same file system: that atomic rename is what keeps two workers
+    from taking the same message (kombu's default moves them to the temp dir, which may be a copy).
+    """
+    folder = filesystem_broker_dir(broker_url)
+    if folder is None:
+        return None
+    queue_dir, control_dir, processed_dir = folder / "queue", folder / "control", folder / "processed"
+    for directory in (queue_dir, control_dir, processed_dir):
+        directory.mkdir(parents=True, exist_ok=True)
+    return {
+        "data_folder_in": str(queue_dir),
+        "data_folder_out": str(queue_dir),
+        "control_folder": str(control_dir),
+        "store_processed": True,
+        "processed_folder": str(processed_dir),
+        "polling_interval": FILESYSTEM_POLLING_INTERVAL_S,
+    }
+
+
+@dataclass(frozen=True)
+class EmbeddedConfig:
+    """What `drivebench serve` was asked for. `data_dir` is made absolute."""
+
+    host: str = "127.0.0.1"
+    port: int = 8000
+    data_dir: Path = DEFAULT_DATA_DIR
+    workers: int = 1
+    python: str = sys.executable
+
+    @property
+    def url(self) -> str:
+        host = "127.0.0.1" if self.host in ("0.0.0.0", "") else self.host
+        return f"http://{host}:{self.port}"
+
+    @property
+    def database_url(self) -> str:
+        return f"sqlite:///{self.data_dir / 'drivebench.db'}"
+
+    @property
+    def broker_url(self) -> str:
+        return f"filesystem://{self.data_dir / 'broker'}"
+
+    @property
+    def benchmark_dir(self) -> Path:
+        return self.data_dir / "benchmark"
+
+    @property
+    def log_dir(self) -> Path:
+        return self.data_dir / "logs"
+
+
+def secret_key(data_dir: Path) -> str:
+    """The data directory's signing key, created on first use (readable by the owner only)."""
+    path = data_dir / "secret_key"
+    if path.is_file():
+        key = path.read_text(encoding="utf-8").strip()
+        if key:
+            return key
+    key = secrets.token_urlsafe(48)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w", encoding="utf-8") as handle:
+        handle.write(key + "\n")
+    return key
+
+
+def child_environment(config: EmbeddedConfig, base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """Environment of every child: the same variables production sets, pointing into the data dir."""
+    env = dict(os.environ if base is None else base)
+    env.update(
+        {
+            "DATA_DIR": str(config.data_dir),
+            "DATABASE_URL": config.database_url,
+            "BROKER_URL": config.broker_url,
+            "SECRET_KEY": secret_key(config.data_dir),
+            "PYTHONUNBUFFERED": "1",
+        }
+    )
+    env.setdefault("ENVIRONMENT", "development")
+    return env
+
+
+def drivebench_argv(config: EmbeddedConfig, *args: str) -> list[str]:
+    """Command line of a `drivebench` sub-command run with this interpreter."""
+    return [config.python, "-m", "app.cli", *args]
+
+
+def api_argv(config: EmbeddedConfig) -> list[str]:
+    return drivebench_argv(config, "api", "--host", config.host, "--port", str(config.port))
+
+
+def worker_argv(config: EmbeddedConfig, index: int) -> list[str]:
+    return drivebench_argv(config, "worker", "--concurrency", "1", "--hostname", f"worker{index}@%h")
+
+
+def sweeper_argv(config: EmbeddedConfig) -> list[str]:
+    return drivebench_argv(config, "sweeper", "--interval", f"{SWEEPER_INTERVAL_S:g}")
+
+
+# --------------------------------------------------------------------------------------------------
+# Processes
+
+
+def _die_with_parent() -> None:
+    """preexec_fn: ask Linux to SIGTERM this child if the supervisor dies (even by SIGKILL)."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        pr_set_pdeathsig = 1
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+
+
+@dataclass
+class Child:
+    """One supervised process and its restart bookkeeping."""
+
+    name: str
+    argv: list[str]
+    log_path: Path
+    process: subprocess.Popen[bytes] | None = None
+    started_at: float = 0.0
+    fast_exits: int = 0
+    restarts: int = 0
+    next_start_at: float = 0.0
+    pids: list[int] = field(default_factory=list)
+
+    @property
+    def running(self) -> bool:
+        return self.process is not None and self.process.poll() is None
+
+
+class Supervisor:
+    """Starts children in their own process groups, restarts the ones that exit, stops them all."""
+
+    def __init__(self, env: Mapping[str, str], out: Callable[[str], None]) -> None:
+        self.env = dict(env)
+        self.out = out
+        self.children: list[Child] = []
+
+    def add(self, name: str, argv: list[str], log_path: Path) -> Child:
+        child = Child(name=name, argv=argv, log_path=log_path)
+        self.children.append(child)
+        self._start(child)
+        return child
+
+    def _start(self, child: Child) -> None:
+        child.log_path.parent.mkdir(parents=True, exist_ok=True)
+        with child.log_path.open("ab") as log:
+            child.process = subprocess.Popen(
+                child.argv,
+                env=self.env,
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                # Own process group: a terminal's Ctrl-C reaches only the supervisor, which then
+                # stops children in order; killpg reaches the pool processes of a Celery worker too.
+                start_new_session=True,
+                preexec_fn=_die_with_parent,
+            )
+        child.started_at = time.monotonic()
+        child.pids.append(child.process.pid)
+        self.out(f"started {child.name} (pid {child.process.pid}, log {child.log_path})")
+
+    def poll(self, now: float | None = None) -> list[Child]:
+        """Restart children that exited (with backoff); returns the children that exited this call."""
+        now = time.monotonic() if now is None else now
+        exited: list[Child] = []
+        for child in self.children:
+            if child.process is None:
+                if now >= child.next_start_at:
+                    child.restarts += 1
+                    self._start(child)
+                continue
+            code = child.process.poll()
+            if code is None:
+                continue
+            exited.append(child)
+            _kill_group(child.process.pid, signal.SIGKILL)  # its pool processes, if any survived it
+            ran_s = now - child.started_at
+            child.fast_exits = child.fast_exits + 1 if ran_s < FAST_EXIT_S else 0
+            delay = min(RESTART_CAP_S, RESTART_BASE_S * 2.0 ** max(0, child.fast_exits - 1))
+            self.out(
+                f"{child.name} (pid {child.process.pid}) exited with code {code}; restarting in {delay:g} s"
+            )
+            child.process = None
+            child.next_start_at = now + delay
+        return exited
+
+    def stop(self, grace_s: float = STOP_GRACE_S) -> None:
+        """SIGTERM every child's group, wait up to `grace_s`, then SIGKILL what is left."""
+        live = [c.process for c in self.children if c.process is not None and c.process.poll() is None]
+        for process in live:
+            _kill_group(process.pid, signal.SIGTERM)
+        deadline = time.monotonic() + grace_s
+        for process in live:
+            remaining = max(0.0, deadline - time.monotonic())
+            try:
+                process.wait(timeout=remaining)
+            except subprocess.TimeoutExpired:
+                self.out(f"pid {process.pid} did not stop within {grace_s:g} s; killing it")
+        for child in self.children:
+            for pid in child.pids:
+                _kill_group(pid, signal.SIGKILL)
+            if child.process is not None:
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    child.process.wait(timeout=5)
+
+
+def _kill_group(pgid: int, sig: int) -> None:
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        os.killpg(pgid, sig)
+
+
+def run_step(
+    config: EmbeddedConfig,
+    env: Mapping[str, str],
+    args: Sequence[str],
+    *,
+    log: Path,
+    timeout_s: float = 600.0,
+) -> str:
+    """Run one `drivebench` command to completion; its stdout is returned, everything is logged."""
+    argv = drivebench_argv(config, *args)
+    log.parent.mkdir(parents=True, exist_ok=True)
+    process = subprocess.Popen(
+        argv,
+        env=dict(env),
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+        preexec_fn=_die_with_parent,
+    )
+    try:
+        stdout_b, stderr_b = process.communicate(timeout=timeout_s)
+    except BaseException:
+        # Ctrl-C or timeout while a step runs: never leave it behind.
+        _kill_group(process.pid, signal.SIGKILL)
+        process.wait()
+        raise
+    stdout, stderr = stdout_b.decode(errors="replace"), stderr_b.decode(errors="replace")
+    with log.open("a", encoding="utf-8") as handle:
+        handle.write(f"$ drivebench {' '.join(args)}\n{stdout}{stderr}")
+    if process.returncode != 0:
+        last = (stderr.strip() or stdout.strip() or "no output").splitlines()[-1]
+        raise UserError(
+            f"`drivebench {' '.join(args)}` failed (exit {process.returncode}): {last}; see {log}"
+        )
+    return stdout
+
+
+# --------------------------------------------------------------------------------------------------
+# First start
+
+
+class State:
+    """`state.json`: the first-start steps already done, so that a restart never repeats them."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.data: dict[str, Any] = {}
+        if path.is_file():
+            self.data = json.loads(path.read_text(encoding="utf-8"))
+
+    def done(self, step: str) -> bool:
+        return bool(self.data.get(step))
+
+    def mark(self, step: str, value: Any = True) -> None:
+        self.data[step] = value
+        tmp = self.path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(self.data, indent=2, sort_keys=True), encoding="utf-8")
+        tmp.replace(self.path)
+
+
+@dataclass(frozen=True)
+class Baseline:
+    """A generated baseline submission: archive, track, method name and declared format."""
+
+    archive: Path
+    track: str
+    method_name: str
+    fmt: str = "tum"
+    metadata: Mapping[str, str] = field(default_factory=dict)
+
+
+def find_baselines(benchmark_dir: Path) -> list[Baseline]:
+    """Baselines the generator wrote: `baselines/baselines.yaml` (or .json) listing entries
+    `{archive, track, method_name, format, ...metadata}` relative to that file."""
+    import yaml
+
+    for name in ("baselines.yaml", "baselines.yml", "baselines.json"):
+        index = benchmark_dir / "baselines" / name
+        if index.is_file():
+            break
+    else:
+        return []
+    raw = yaml.safe_load(index.read_text(encoding="utf-8")) or {}
+    entries = raw.get("baselines", raw) if isinstance(raw, dict) else raw
+    if not isinstance(entries, list):
+        raise UserError(f"{index}: expected a list of baselines")
+    baselines = []
+    for position, entry in enumerate(entries):
+        if not isinstance(entry, dict) or not {"archive", "track"} <= entry.keys():
+            raise UserError(f"{index}: baseline {position}: needs at least 'archive' and 'track'")
+        meta = {
+            k: str(v)
+            for k, v in entry.items()
+            if k not in ("archive", "track", "method_name", "method", "format") and v is not None
+        }
+        baselines.append(
+            Baseline(
+                archive=(index.parent / str(entry["archive"])).resolve(),
+                track=str(entry["track"]),
+                method_name=str(
+                    entry.get("method_name") or entry.get("method") or Path(entry["archive"]).stem
+                ),
+                fmt=str(entry.get("format", "tum")),
+                metadata=meta,
+            )
+        )
+    return baselines
+
+
+def _last_token_line(stdout: str) -> str:
+    lines = [line.strip() for line in stdout.splitlines() if line.strip()]
+    if not lines:
+        raise UserError("`drivebench token create` printed no token")
+    return lines[-1].split()[-1]
+
+
+def first_start(
+    config: EmbeddedConfig, env: Mapping[str, str], state: State, out: Callable[[str], None]
+) -> dict[str, str] | None:
+    """Steps before the processes start. Returns the admin credentials when created now."""
+    log = config.log_dir / "setup.log"
+    out("applying database migrations")
+    run_step(config, env, ["db", "upgrade"], log=log)
+    if not state.done("benchmark_generated"):
+        out(f"generating the demo benchmark in {config.benchmark_dir}")
+        run_step(
+            config, env, ["dataset", "generate", str(config.benchmark_dir), "--preset", DEMO_PRESET], log=log
+        )
+        state.mark("benchmark_generated")
+    if not state.done("benchmark_loaded"):
+        out("loading the benchmark into the database")
+        run_step(config, env, ["dataset", "load", str(config.benchmark_dir)], log=log)
+        state.mark("benchmark_loaded")
+    credentials = None
+    if not state.done("admin_created"):
+        password = secrets.token_urlsafe(18)
+        run_step(
+            config,
+            env,
+            ["user", "create", ADMIN_NAME, "--email", ADMIN_EMAIL, "--password", password, "--admin"],
+            log=log,
+        )
+        token = _last_token_line(run_step(config, env, ["token", "create", ADMIN_NAME], log=log))
+        state.mark("admin_created")
+        credentials = {"user": ADMIN_NAME, "password": password, "token": token}
+    return credentials
+
+
+def submit_baselines(
+    config: EmbeddedConfig, state: State, token: str | None, out: Callable[[str], None]
+) -> None:
+    """Submit every generated baseline not yet submitted, through the REST API (as users do)."""
+    from app.client import ClientConfig, DrivebenchClient
+
+    if state.done("baselines_submitted"):
+        return
+    baselines = find_baselines(config.benchmark_dir)
+    if not baselines:
+        state.mark("baselines_submitted")
+        return
+    if token is None:
+        out("baselines not submitted: no admin token (delete state.json's admin_created to recreate it)")
+        return
+    submitted: dict[str, int] = dict(state.data.get("baselines", {}))
+    with DrivebenchClient(ClientConfig(server=config.url, token=token)) as client:
+        for baseline in baselines:
+            key = f"{baseline.track}:{baseline.method_name}"
+            if key in submitted:
+                continue
+            body = client.submit(
+                baseline.archive,
+                track=baseline.track,
+                method_name=baseline.method_name,
+                fmt=baseline.fmt,
+                metadata=baseline.metadata,
+            )
+            submitted[key] = int(body["id"])
+            state.mark("baselines", submitted)
+            out(f"submitted baseline {baseline.method_name} on {baseline.track} (submission {body['id']})")
+    state.mark("baselines_submitted")
+
+
+def wait_for_health(url: str, api: Child, timeout_s: float, should_stop: Callable[[], bool]) -> bool:
+    import httpx
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and not should_stop():
+        if not api.running and api.fast_exits >= MAX_FAST_API_EXITS:
+            return False
+        with contextlib.suppress(httpx.HTTPError):
+            if httpx.get(f"{url}/api/v1/health", timeout=2.0).status_code == 200:
+                return True
+        time.sleep(0.3)
+    return False
+
+
+def prune_processed(broker_dir: Path, now: float | None = None) -> int:
+    """Delete taken messages older than the retention period from `broker/processed/`."""
+    now = time.time() if now is None else now
+    removed = 0
+    processed = broker_dir / "processed"
+    if not processed.is_dir():
+        return 0
+    for path in processed.iterdir():
+        with contextlib.suppress(FileNotFoundError):
+            if now - path.stat().st_mtime > PROCESSED_RETENTION_S:
+                path.unlink()
+                removed += 1
+    return removed
+
+
+def check_port_free(host: str, port: int) -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+        except OSError as exc:
+            raise UserError(f"--port {port}: cannot listen on {host}:{port} ({exc.strerror})") from exc
+
+
+@contextlib.contextmanager
+def _directory_lock(path: Path) -> Any:
+    handle: IO[str] = path.open("a")
+    try:
+        try:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError as exc:
+            raise UserError(
+                f"{path.parent}: another `drivebench serve` is using this data directory"
+            ) from exc
+        yield
+    finally:
+        handle.close()
+
+
+def serve(config: EmbeddedConfig, out: Callable[[str], None] | None = None) -> int:
+    """Run the embedded service until SIGINT/SIGTERM. Returns the exit code."""
+    emit = out or (lambda line: print(f"[serve] {line}", flush=True))
+    if config.workers < 1:
+        raise UserError(f"--workers {config.workers}: need at least one worker")
+    config.data_dir.mkdir(parents=True, exist_ok=True)
+    stop_requested: list[int] = []
+
+    def request_stop(signum: int, _frame: Any) -> None:
+        stop_requested.append(signum)
+
+    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    supervisor: Supervisor | None = None
+    try:
+        with _directory_lock(config.data_dir / "serve.lock"):
+            check_port_free(config.host, config.port)
+            env = child_environment(config)
+            state = State(config.data_dir / "state.json")
+            credentials = first_start(config, env, state, emit)
+            if stop_requested:
+                return 130
+            supervisor = Supervisor(env, emit)
+            api = supervisor.add("api", api_argv(config), config.log_dir / "api.log")
+            for index in range(1, config.workers + 1):
+                supervisor.add(
+                    f"worker{index}", worker_argv(config, index), config.log_dir / f"worker{index}.log"
+                )
+            supervisor.add("sweeper", sweeper_argv(config), config.log_dir / "sweeper.log")
+
+            def should_stop() -> bool:
+                supervisor.poll()
+                return bool(stop_requested)
+
+            if not wait_for_health(config.url, api, HEALTH_TIMEOUT_S, should_stop):
+                if stop_requested:
+                    return 130
+                emit(f"the API did not become healthy within {HEALTH_TIMEOUT_S:g} s; see {api.log_path}")
+                return 1
+            if credentials is not None:
+                state.data.setdefault("baselines", {})
+            submit_baselines(config, state, credentials["token"] if credentials else None, emit)
+            emit(f"drivebench is running at {config.url}  (data in {config.data_dir}; Ctrl-C stops)")
+            if credentials is not None:
+                emit("admin account created; these credentials are shown only once:")
+                emit(f"  user: {credentials['user']}")
+                emit(f"  password: {credentials['password']}")
+                emit(f"  api token: {credentials['token']}")
+            broker_dir = config.data_dir / "broker"
+            last_prune = 0.0
+            while not stop_requested:
+                exited = supervisor.poll()
+                if api in exited and api.fast_exits >= MAX_FAST_API_EXITS:
+                    emit(f"the API keeps exiting; giving up (see {api.log_path})")
+                    return 1
+                if time.monotonic() - last_prune > 300:
+                    prune_processed(broker_dir)
+                    last_prune = time.monotonic()
+                time.sleep(0.2)
+            emit("stopping")
+            return 0
+    finally:
+        if supervisor is not None:
+            supervisor.stop()
+            emit("all processes stopped")
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

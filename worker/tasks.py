@@ -1,0 +1,137 @@
+"""The Celery tasks: thin wrappers that open a session scope and call `app.submissions`.
+
+`scoring.score_submission(submission_id)` re-reads the submission and acts on its state
+(`app.submissions.scoring.score_submission` claims it, validates every file, scores, stores); a bad
+file ends as `rejected` inside that call and is never retried. Only named transient infrastructure
+faults (a dropped or refused database connection, a locked SQLite file, a broker connection error)
+are retried, with exponential backoff and jitter; anything else is a bug or a deterministic failure:
+it is logged and left to the sweeper, which re-queues the submission when its lease expires and marks
+it `failed` with the reason after `MAX_ATTEMPTS` claims.
+
+`submissions.sweep()` runs the sweeper once (Celery beat schedules it; `drivebench sweeper` loops it).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import random
+import socket
+from typing import Any
+
+import kombu.exceptions
+import redis.exceptions
+import sqlalchemy.exc
+from celery import Celery, Task
+
+from app.core.settings import Settings
+from worker.runtime import process_database
+
+logger = logging.getLogger(__name__)
+
+SCORE_TASK = "scoring.score_submission"
+SWEEP_TASK = "submissions.sweep"
+
+#: Retry schedule for transient faults: attempt k waits uniform(0.5, 1) * min(CAP, BASE * 2**k) s.
+RETRY_BASE_S = 1.0
+RETRY_CAP_S = 60.0
+MAX_TRANSIENT_RETRIES = 6
+
+#: Exception types that mean "the infrastructure is briefly unavailable", never "this input is bad".
+TRANSIENT_ERRORS: tuple[type[BaseException], ...] = (
+    sqlalchemy.exc.OperationalError,  # connection refused/reset, server restart, SQLite "database is locked"
+    sqlalchemy.exc.DisconnectionError,
+    sqlalchemy.exc.TimeoutError,  # connection pool exhausted for a while
+    kombu.exceptions.OperationalError,
+    redis.exceptions.ConnectionError,
+    redis.exceptions.TimeoutError,
+    ConnectionError,  # OSError subclasses: refused / reset / aborted
+)
+
+
+def is_transient(exc: BaseException) -> bool:
+    """True for faults worth retrying: the named transient types, or a DBAPI error that invalidated
+    its connection (SQLAlchemy's disconnect detection)."""
+    if isinstance(exc, TRANSIENT_ERRORS):
+        return True
+    return isinstance(exc, sqlalchemy.exc.DBAPIError) and bool(exc.connection_invalidated)
+
+
+def retry_countdown_s(retries: int, rng: random.Random | None = None) -> float:
+    """Seconds before retry number `retries` (0-based): capped exponential backoff with jitter, so a
+    fleet of workers that lost the database at once does not come back in lock-step."""
+    uniform = rng.uniform if rng is not None else random.uniform
+    return uniform(0.5, 1.0) * min(RETRY_CAP_S, RETRY_BASE_S * 2.0**retries)
+
+
+def worker_identity(hostname: str | None) -> str:
+    """`<celery node name>/<pid>`: names the process holding a lease, in the submission row."""
+    return f"{hostname or socket.gethostname()}/{os.getpid()}"
+
+
+def run_score_submission(settings: Settings, submission_id: int, *, worker_id: str) -> dict[str, Any]:
+    """One scoring attempt in its own unit of work (commits on success, rolls back on any error)."""
+    from app.submissions.scoring import score_submission
+
+    database = process_database.get(settings)
+    with database.session() as db:
+        outcome = score_submission(db, submission_id, worker_id=worker_id)
+    return _outcome_summary(outcome)
+
+
+def _outcome_summary(outcome: Any) -> dict[str, Any]:
+    """JSON-safe summary of a ScoreOutcome for the worker log (results are in the database)."""
+    summary: dict[str, Any] = {}
+    for field in ("submission_id", "status", "action", "error"):
+        value = getattr(outcome, field, None)
+        if value is not None:
+            summary[field] = str(value) if not isinstance(value, int | float | bool) else value
+    return summary or {"outcome": repr(outcome)}
+
+
+def run_sweep(settings: Settings, send_task: Any) -> dict[str, Any]:
+    """One sweeper pass; see `worker.sweeper.sweep_once`."""
+    from worker.sweeper import sweep_once
+
+    report = sweep_once(process_database.get(settings), settings, send_task)
+    return report.to_dict()
+
+
+def register_tasks(celery: Celery) -> None:
+    """Define the tasks on `celery` (the app is built from settings, so tasks attach to it here)."""
+
+    def settings_of(task: Task) -> Settings:
+        settings: Settings = task.app.conf.drivebench_settings
+        return settings
+
+    @celery.task(name=SCORE_TASK, bind=True, acks_late=True, max_retries=MAX_TRANSIENT_RETRIES)
+    def score_submission(self: Task, submission_id: int) -> dict[str, Any]:
+        worker_id = worker_identity(self.request.hostname)
+        try:
+            summary = run_score_submission(settings_of(self), int(submission_id), worker_id=worker_id)
+        except Exception as exc:
+            if not is_transient(exc):
+                # Deterministic or unknown: retrying now would fail the same way. The submission
+                # keeps its lease; the sweeper re-queues it on expiry and fails it after N attempts.
+                logger.exception("scoring submission %s failed (not retried)", submission_id)
+                raise
+            countdown = retry_countdown_s(self.request.retries)
+            logger.warning(
+                "transient fault scoring submission %s (%s: %s); retry %d/%d in %.1f s",
+                submission_id,
+                type(exc).__name__,
+                exc,
+                self.request.retries + 1,
+                MAX_TRANSIENT_RETRIES,
+                countdown,
+            )
+            raise self.retry(exc=exc, countdown=countdown) from exc
+        logger.info("submission %s: %s", submission_id, summary)
+        return summary
+
+    @celery.task(name=SWEEP_TASK, bind=True, acks_late=True, max_retries=0)
+    def sweep(self: Task) -> dict[str, Any]:
+        def send(submission_id: int) -> None:
+            self.app.send_task(SCORE_TASK, args=[submission_id])
+
+        return run_sweep(settings_of(self), send)
