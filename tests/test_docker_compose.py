@@ -1,0 +1,113 @@
+"""docker-compose.yml describes the production topology of DESIGN.md §2 and runs real CLI commands.
+
+The file is parsed with yaml (anchors and merge keys resolved as Compose resolves them) and every
+application command is parsed by the real `drivebench` argument parser, so a renamed sub-command or
+option breaks this test rather than a deployment.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from app.cli import build_parser
+from app.commands import server
+
+ROOT = Path(__file__).resolve().parents[1]
+COMPOSE = ROOT / "docker-compose.yml"
+APP_SERVICES = ("migrate", "api", "worker", "beat")
+REQUIRED_ENV = ("DATABASE_URL", "BROKER_URL", "SECRET_KEY", "ENVIRONMENT")
+
+
+@pytest.fixture(scope="module")
+def compose() -> dict[str, Any]:
+    loaded: dict[str, Any] = yaml.safe_load(COMPOSE.read_text(encoding="utf-8"))
+    return loaded
+
+
+@pytest.fixture(scope="module")
+def services(compose: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    found: dict[str, dict[str, Any]] = compose["services"]
+    return found
+
+
+def test_topology_has_postgres_redis_migrate_api_worker_and_beat(services: dict[str, dict[str, Any]]) -> None:
+    assert set(services) == {"postgres", "redis", *APP_SERVICES}
+    assert services["postgres"]["image"].startswith("postgres:")
+    assert services["redis"]["image"].startswith("redis:")
+
+
+def test_application_services_are_configured_only_by_environment(services: dict[str, dict[str, Any]]) -> None:
+    for name in APP_SERVICES:
+        service = services[name]
+        env = service["environment"]
+        assert set(REQUIRED_ENV) <= set(env), name
+        assert env["ENVIRONMENT"] == "production"
+        assert env["DATABASE_URL"].startswith("postgresql://") and "@postgres:5432/" in env["DATABASE_URL"]
+        assert env["BROKER_URL"].startswith("redis://redis:6379/")
+        # The secret is never baked in: Compose refuses to start without it.
+        assert re.fullmatch(r"\$\{SECRET_KEY:\?[^}]+\}", env["SECRET_KEY"]), env["SECRET_KEY"]
+        # No shared disk between hosts: application containers mount nothing.
+        assert "volumes" not in service, name
+
+
+def test_every_application_image_is_built_from_the_repository_dockerfile(
+    services: dict[str, dict[str, Any]],
+) -> None:
+    dockerfile = (ROOT / "Dockerfile").read_text(encoding="utf-8")
+    for name in APP_SERVICES:
+        assert services[name]["build"] == ".", name
+    # The image carries what `drivebench db upgrade` reads at run time.
+    for needed in ("COPY app ", "COPY worker ", "COPY migrations ", "pip install"):
+        assert needed in dockerfile, needed
+
+
+def test_commands_are_real_drivebench_commands(services: dict[str, dict[str, Any]]) -> None:
+    parser = build_parser()
+    handlers = {}
+    for name in APP_SERVICES:
+        command = services[name]["command"]
+        assert command[0] == "drivebench", name
+        args = parser.parse_args(command[1:])
+        handlers[name] = args.handler
+    assert handlers["api"] is server.run_api
+    assert handlers["worker"] is server.run_worker
+    assert handlers["beat"] is server.run_sweeper
+    assert parser.parse_args(services["beat"]["command"][1:]).beat is True
+    assert services["migrate"]["command"][1:3] == ["db", "upgrade"]
+
+
+def test_worker_is_scalable(services: dict[str, dict[str, Any]]) -> None:
+    worker = services["worker"]
+    assert "container_name" not in worker
+    assert "ports" not in worker
+    assert "hostname" not in worker
+    # Its Celery node name must then default to celery@<container hostname>, unique per replica.
+    args = build_parser().parse_args(worker["command"][1:])
+    assert args.hostname is None
+
+
+def test_start_order_waits_for_healthy_servers_and_finished_migrations(
+    services: dict[str, dict[str, Any]],
+) -> None:
+    assert services["migrate"]["depends_on"] == {"postgres": {"condition": "service_healthy"}}
+    assert services["migrate"]["restart"] == "no"
+    for name in ("api", "worker", "beat"):
+        depends = services[name]["depends_on"]
+        assert depends["migrate"] == {"condition": "service_completed_successfully"}, name
+        assert depends["redis"] == {"condition": "service_healthy"}, name
+    for name in ("postgres", "redis", "api"):
+        assert services[name]["healthcheck"]["test"], name
+    assert "pg_isready" in " ".join(services["postgres"]["healthcheck"]["test"])
+    assert "/api/v1/health" in " ".join(services["api"]["healthcheck"]["test"])
+
+
+def test_api_publishes_its_port_and_servers_keep_data_in_named_volumes(compose: dict[str, Any]) -> None:
+    services = compose["services"]
+    assert services["api"]["ports"] == ["${API_PORT:-8000}:8000"]
+    assert services["postgres"]["volumes"] == ["pgdata:/var/lib/postgresql/data"]
+    assert set(compose["volumes"]) == {"pgdata", "redisdata"}
