@@ -1,0 +1,152 @@
+"""The sweeper: nothing submitted is ever lost (DESIGN.md §6).
+
+One pass (`sweep_once`), in its own committed unit of work:
+- a `queued` submission whose message was never sent, or sent too long ago without being claimed
+  (`QUEUED_RESEND_S`), is sent again;
+- a `running` submission whose lease expired (its worker died or hung) is put back to `queued` and
+  sent again, or, after `MAX_ATTEMPTS` claims, marked `failed` with the reason: a system fault,
+  never counted against the user's quota.
+The database work is `app.submissions.service.requeue_lost`; tasks are sent only after it committed,
+and a duplicate message is harmless because the scoring task is idempotent.
+
+Runs as the Celery beat task `submissions.sweep` (see `worker.celery_app`) and as a plain loop:
+`python -m worker.sweeper [--interval S] [--once]` (what `drivebench sweeper` runs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from typing import Any
+
+from app.core.db import Database
+from app.core.settings import Settings, get_settings
+
+logger = logging.getLogger("worker.sweeper")
+
+SendTask = Callable[[int], None]
+
+
+@dataclass(frozen=True)
+class SweepReport:
+    """What one pass did: submission ids sent again, re-queued (and sent), failed, and sends that
+    raised (those rows stay `queued` and are retried by the next pass)."""
+
+    resent: tuple[int, ...] = ()
+    requeued: tuple[int, ...] = ()
+    failed: tuple[int, ...] = ()
+    send_errors: tuple[int, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "resent": list(self.resent),
+            "requeued": list(self.requeued),
+            "failed": list(self.failed),
+            "send_errors": list(self.send_errors),
+        }
+
+    @property
+    def empty(self) -> bool:
+        return not (self.resent or self.requeued or self.failed or self.send_errors)
+
+
+def _ids(value: Any) -> tuple[int, ...]:
+    if value is None:
+        return ()
+    return tuple(int(getattr(item, "id", item)) for item in value)
+
+
+def sweep_once(
+    database: Database, settings: Settings, send: SendTask, *, now: datetime | None = None
+) -> SweepReport:
+    """One sweeper pass; see the module docstring. `send(submission_id)` publishes a scoring task."""
+    from app.submissions import service
+
+    now = now or datetime.now(UTC)
+    with database.session() as db:
+        outcome = service.requeue_lost(db, now)
+    resent, requeued, failed = _ids(outcome.resent), _ids(outcome.requeued), _ids(outcome.failed)
+    send_errors = []
+    for submission_id in (*resent, *requeued):
+        try:
+            send(submission_id)
+        except Exception:
+            logger.exception("could not send submission %s; the next pass retries", submission_id)
+            send_errors.append(submission_id)
+    report = SweepReport(resent=resent, requeued=requeued, failed=failed, send_errors=tuple(send_errors))
+    if not report.empty:
+        logger.info("sweep: %s", report.to_dict())
+    return report
+
+
+def run_loop(
+    database: Database,
+    settings: Settings,
+    send: SendTask,
+    *,
+    interval_s: float,
+    stop: threading.Event,
+    once: bool = False,
+) -> int:
+    """Sweep every `interval_s` until `stop` is set. A failing pass is logged and the loop goes on:
+    the sweeper is the recovery path, so a database hiccup must not take it down."""
+    while not stop.is_set():
+        try:
+            sweep_once(database, settings, send)
+        except Exception:
+            logger.exception("sweeper pass failed; retrying in %.1f s", interval_s)
+            if once:
+                return 1
+        if once:
+            return 0
+        stop.wait(interval_s)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="drivebench sweeper", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--interval", type=float, default=30.0, help="seconds between passes")
+    parser.add_argument("--once", action="store_true", help="run one pass and exit")
+    args = parser.parse_args(argv)
+    if args.interval <= 0:
+        parser.error(f"--interval {args.interval}: must be positive")
+    logging.basicConfig(level=logging.INFO, format="[%(asctime)s: %(levelname)s/sweeper] %(message)s")
+
+    from worker.celery_app import create_celery_app
+    from worker.tasks import SCORE_TASK
+
+    settings = get_settings()
+    celery = create_celery_app(settings)
+    database = Database(settings.database_url, echo=settings.sql_echo)
+    stop = threading.Event()
+
+    def request_stop(_signum: int, _frame: Any) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGTERM, request_stop)
+    signal.signal(signal.SIGINT, request_stop)
+
+    def send(submission_id: int) -> None:
+        celery.send_task(SCORE_TASK, args=[submission_id])
+
+    logger.info(
+        "sweeper started (every %.1f s, lease %.0f s, %d attempts)",
+        args.interval,
+        settings.lease_s,
+        settings.max_attempts,
+    )
+    try:
+        return run_loop(database, settings, send, interval_s=args.interval, stop=stop, once=args.once)
+    finally:
+        database.dispose()
+        celery.close()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
