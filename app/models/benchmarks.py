@@ -78,7 +78,10 @@ class BenchmarkSession(Base):
     length_m: Mapped[float] = mapped_column(Float, default=0.0)
     duration_s: Mapped[float] = mapped_column(Float, default=0.0)
     facts: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
+    # Public inputs kept for scoring: image times (KITTI-format submissions, query frames) and the
+    # wheel-odometry poses (the optional place-recognition reference).
     timestamps_file_id: Mapped[int | None] = mapped_column(ForeignKey("stored_files.id"))
+    odometry_file_id: Mapped[int | None] = mapped_column(ForeignKey("stored_files.id"))
 
     benchmark: Mapped[Benchmark] = relationship(back_populates="sessions")
 

@@ -94,11 +94,17 @@ def upgrade() -> None:
         sa.Column("duration_s", sa.Float(), nullable=False),
         sa.Column("facts", sa.JSON(), nullable=False),
         sa.Column("timestamps_file_id", sa.Integer(), nullable=True),
+        sa.Column("odometry_file_id", sa.Integer(), nullable=True),
         sa.ForeignKeyConstraint(
             ["benchmark_id"],
             ["benchmarks.id"],
             name=op.f("fk_benchmark_sessions_benchmark_id_benchmarks"),
             ondelete="CASCADE",
+        ),
+        sa.ForeignKeyConstraint(
+            ["odometry_file_id"],
+            ["stored_files.id"],
+            name=op.f("fk_benchmark_sessions_odometry_file_id_stored_files"),
         ),
         sa.ForeignKeyConstraint(
             ["timestamps_file_id"],

@@ -1,0 +1,75 @@
+"""Request-scoped dependencies shared by every domain: settings, the DB session, the task buffer.
+
+`get_db` is the one place a request commits: the endpoint runs, then the session commits (or rolls
+back on any exception) and only after a successful commit are the buffered tasks published. It is
+declared with `scope="function"`, so the commit happens before the response is sent: a client never
+sees 202 for a row that was not committed.
+
+On SQLite, requests with an unsafe method (POST, PUT, PATCH, DELETE) begin with `BEGIN IMMEDIATE`
+(`lock_for_write`): they are writers, SQLite serialises writers anyway, and taking the lock first
+makes read-check-write sequences (quota) atomic and avoids lock-upgrade failures. GET requests read
+from a WAL snapshot without blocking anyone.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Annotated
+
+from fastapi import Depends, Request
+from sqlalchemy.orm import Session
+
+from app.core.db import Database, lock_for_write
+from app.core.queue import TaskBuffer, TaskQueue
+from app.core.settings import Settings
+
+SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
+
+
+def get_settings_dep(request: Request) -> Settings:
+    settings: Settings = request.app.state.settings
+    return settings
+
+
+def get_database(request: Request) -> Database:
+    database: Database = request.app.state.database
+    return database
+
+
+def get_queue(request: Request) -> TaskQueue:
+    queue: TaskQueue = request.app.state.queue
+    return queue
+
+
+def get_db(request: Request) -> Iterator[Session]:
+    database = get_database(request)
+    tasks = TaskBuffer()
+    request.state.tasks = tasks
+    db = database.session_factory()
+    try:
+        if request.method not in SAFE_METHODS:
+            lock_for_write(db)
+        yield db
+        db.commit()
+    except BaseException:
+        db.rollback()
+        tasks.discard()
+        raise
+    else:
+        tasks.flush(get_queue(request))
+    finally:
+        db.close()
+
+
+SessionDep = Annotated[Session, Depends(get_db, scope="function")]
+SettingsDep = Annotated[Settings, Depends(get_settings_dep)]
+QueueDep = Annotated[TaskQueue, Depends(get_queue)]
+
+
+def get_tasks(request: Request, db: SessionDep) -> TaskBuffer:
+    """The buffer of tasks to publish after this request's commit (depends on the session)."""
+    tasks: TaskBuffer = request.state.tasks
+    return tasks
+
+
+TasksDep = Annotated[TaskBuffer, Depends(get_tasks)]
