@@ -86,3 +86,50 @@ T_C_CP: FloatArray = np.eye(4)
 T_C_CP[:3, :3] = R_C_CP
 R_C_CP.setflags(write=False)
 T_C_CP.setflags(write=False)
+
+
+# Quaternion algebra on (N, 4) arrays (x, y, z, w), used by the metrics because composing
+# quaternions is several times cheaper than composing (N, 3, 3) matrices and as accurate.
+
+
+def quat_conjugate(q: FloatArray) -> FloatArray:
+    """(..., 4) unit quaternions -> their inverses."""
+    out = np.array(q, dtype=np.float64, copy=True)
+    out[..., :3] *= -1.0
+    return out
+
+
+def quat_multiply(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Hamilton product a ⊗ b of (N, 4) (or broadcastable) quaternions; rotation a∘b."""
+    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape), dtype=np.float64)
+    out[..., 0] = aw * bx + ax * bw + ay * bz - az * by
+    out[..., 1] = aw * by - ax * bz + ay * bw + az * bx
+    out[..., 2] = aw * bz + ax * by - ay * bx + az * bw
+    out[..., 3] = aw * bw - ax * bx - ay * by - az * bz
+    return out
+
+
+def quat_rotate(q: FloatArray, v: FloatArray) -> FloatArray:
+    """Rotate (N, 3) vectors by (N, 4) unit quaternions: R(q) v, via v + 2w(u×v) + 2u×(u×v)."""
+    ux, uy, uz, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
+    cx = 2.0 * (uy * vz - uz * vy)
+    cy = 2.0 * (uz * vx - ux * vz)
+    cz = 2.0 * (ux * vy - uy * vx)
+    out = np.empty(np.broadcast_shapes((*q.shape[:-1], 3), v.shape), dtype=np.float64)
+    out[..., 0] = vx + w * cx + (uy * cz - uz * cy)
+    out[..., 1] = vy + w * cy + (uz * cx - ux * cz)
+    out[..., 2] = vz + w * cz + (ux * cy - uy * cx)
+    return out
+
+
+def quat_angle_rad(q: FloatArray) -> FloatArray:
+    """Geodesic angle in [0, pi] of (N, 4) unit quaternions: 2 atan2(|v|, |w|), stable at 0 and pi."""
+    return 2.0 * np.arctan2(np.sqrt(np.einsum("...i,...i->...", q[..., :3], q[..., :3])), np.abs(q[..., 3]))
+
+
+def quat_from_matrix(rotation: FloatArray) -> FloatArray:
+    """One (3, 3) rotation -> (4,) quaternion (x, y, z, w)."""
+    return np.asarray(Rotation.from_matrix(rotation).as_quat(), dtype=np.float64)

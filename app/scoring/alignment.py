@@ -1,0 +1,147 @@
+"""Aligning the estimate to the reference on matched poses (DESIGN.md §4.3).
+
+The result is a similarity `S = (s, R, t)` applied as `p' = s R p + t`, `R' = R R_est`:
+
+- `none`:   identity.
+- `se3`:    Umeyama (1991) on positions with the reflection fix, s = 1; the same arithmetic as evo's
+            `umeyama_alignment` (cross-covariance `Σ (y - ȳ)(x - x̄)ᵀ / n`, SVD, `S = diag(1, 1, ±1)`).
+- `sim3`:   Umeyama with scale `s = tr(D S) / σ_x²`.
+- `posyaw`: 4-DOF, rotation about z only (gravity-aligned worlds): the yaw maximising
+            `Σ b·R(θ)a` over centred xy positions, `θ = atan2(H_xy − H_yx, H_xx + H_yy)` with
+            `H = Σ a bᵀ` the 2x2 cross-covariance; translation from the centroids (x, y and z).
+- `origin`: the first matched poses made to coincide, `T = T_ref,0 T_est,0⁻¹` (evo's `align_origin`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from app.scoring.errors import AlignmentError
+from app.scoring.geometry import quat_from_matrix, quat_multiply, quat_to_matrix
+from app.scoring.options import Alignment
+from app.scoring.trajectory import FloatArray
+
+COLLINEAR_TOLERANCE = 1e-10
+"""Second singular value of the centred positions below this fraction of the first: collinear."""
+
+
+@dataclass(frozen=True, eq=False)
+class AlignmentResult:
+    """`p_aligned = scale * rotation @ p_est + translation`; rotation (3, 3), translation (3,) metres."""
+
+    method: Alignment
+    scale: float
+    rotation: FloatArray
+    translation: FloatArray
+
+    @property
+    def quat_xyzw(self) -> FloatArray:
+        return quat_from_matrix(self.rotation)
+
+    def apply(self, positions: FloatArray, quat_xyzw: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Aligned (N, 3) positions and (N, 4) orientations of the estimate."""
+        if self.method is Alignment.NONE:
+            return positions, quat_xyzw
+        p = self.scale * (positions @ self.rotation.T) + self.translation
+        q = quat_multiply(np.broadcast_to(self.quat_xyzw, quat_xyzw.shape), quat_xyzw)
+        return p, q
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "method": self.method.value,
+            "scale": float(self.scale),
+            "rotation": self.rotation.tolist(),
+            "translation": self.translation.tolist(),
+        }
+
+
+def identity_alignment(method: Alignment = Alignment.NONE) -> AlignmentResult:
+    return AlignmentResult(method, 1.0, np.eye(3), np.zeros(3))
+
+
+def _check_spread(points: FloatArray, name: str, method: Alignment, planar: bool = False) -> None:
+    centred = points - points.mean(axis=0)
+    if planar:
+        centred = centred[:, :2]
+    sv = np.linalg.svd(centred, compute_uv=False)
+    where = "in x-y" if planar else "in space"
+    if not (sv[0] > 0.0):
+        raise AlignmentError(f"{method.value} alignment undefined: {name} positions have zero spread {where}")
+    if not planar and sv[1] <= COLLINEAR_TOLERANCE * sv[0]:
+        raise AlignmentError(f"{method.value} alignment undefined: {name} positions are collinear")
+
+
+def umeyama(est: FloatArray, ref: FloatArray, with_scale: bool) -> tuple[FloatArray, FloatArray, float]:
+    """Least-squares (R, t, s) with ref ≈ s R est + t; (N, 3) inputs. evo's arithmetic, vectorised."""
+    n = est.shape[0]
+    mean_x = est.mean(axis=0)
+    mean_y = ref.mean(axis=0)
+    x = est - mean_x
+    y = ref - mean_y
+    sigma_x = float(np.linalg.norm(x) ** 2) / n
+    cov_xy = (y.T @ x) / n
+    u, d, v = np.linalg.svd(cov_xy)
+    if np.count_nonzero(d > np.finfo(d.dtype).eps) < 2:
+        raise AlignmentError("alignment undefined: degenerate cross-covariance (rank < 2)")
+    s = np.eye(3)
+    if np.linalg.det(u) * np.linalg.det(v) < 0.0:
+        s[2, 2] = -1.0  # reflection fix (Kabsch)
+    r = u @ s @ v
+    c = float(np.trace(np.diag(d) @ s)) / sigma_x if with_scale else 1.0
+    t = mean_y - c * (r @ mean_x)
+    return r, t, c
+
+
+def posyaw(est: FloatArray, ref: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """4-DOF (R_z(θ), t) minimising Σ ‖ref − (R_z est + t)‖²; (N, 3) inputs."""
+    mean_x = est.mean(axis=0)
+    mean_y = ref.mean(axis=0)
+    a = est[:, :2] - mean_x[:2]
+    b = ref[:, :2] - mean_y[:2]
+    h = a.T @ b  # 2x2: h[k, l] = Σ a_k b_l
+    sin_part = h[0, 1] - h[1, 0]
+    cos_part = h[0, 0] + h[1, 1]
+    if sin_part == 0.0 and cos_part == 0.0:
+        raise AlignmentError("posyaw alignment undefined: yaw is not determined by the x-y positions")
+    theta = np.arctan2(sin_part, cos_part)
+    c, s = np.cos(theta), np.sin(theta)
+    r = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    t = mean_y - r @ mean_x
+    return r, t
+
+
+def fit_alignment(
+    method: Alignment | str,
+    ref_positions: FloatArray,
+    est_positions: FloatArray,
+    ref_quat_xyzw: FloatArray | None = None,
+    est_quat_xyzw: FloatArray | None = None,
+) -> AlignmentResult:
+    """Fit the alignment of matched estimate poses onto reference poses (rows correspond)."""
+    method = Alignment(method)
+    n = ref_positions.shape[0]
+    if method is Alignment.NONE:
+        return identity_alignment()
+    if method is Alignment.ORIGIN:
+        if n < 1 or ref_quat_xyzw is None or est_quat_xyzw is None:
+            raise AlignmentError("origin alignment needs at least one matched pose with orientation")
+        R_ref = quat_to_matrix(ref_quat_xyzw[:1])[0]
+        R_est = quat_to_matrix(est_quat_xyzw[:1])[0]
+        R = R_ref @ R_est.T
+        t = ref_positions[0] - R @ est_positions[0]
+        return AlignmentResult(method, 1.0, R, t)
+    if n < 3:
+        raise AlignmentError(f"{method.value} alignment needs at least 3 matched poses, got {n}")
+    if method is Alignment.POSYAW:
+        _check_spread(est_positions, "estimate", method, planar=True)
+        _check_spread(ref_positions, "reference", method, planar=True)
+        R, t = posyaw(est_positions, ref_positions)
+        return AlignmentResult(method, 1.0, R, t)
+    _check_spread(est_positions, "estimate", method)
+    _check_spread(ref_positions, "reference", method)
+    R, t, s = umeyama(est_positions, ref_positions, with_scale=method is Alignment.SIM3)
+    if not (np.isfinite(s) and s > 0.0):
+        raise AlignmentError(f"sim3 alignment undefined: scale {s!r}")
+    return AlignmentResult(method, s, R, t)

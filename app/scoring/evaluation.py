@@ -1,0 +1,191 @@
+"""One trajectory evaluation end to end: associate, align, ATE, RPE, drift, lengths (DESIGN.md §4).
+
+`evaluate_trajectory(ref, est, options)` returns an immutable `TrajectoryEvaluation`; its `to_dict()`
+is exactly the `drivebench evaluate --json` object of DESIGN.md §9. It also keeps the per-pose and
+per-segment series that plots and cross-sequence pooling need. `pool_evaluations` aggregates several
+sequences the way the leaderboard does (drift pooled over all segments of all sequences, as the KITTI
+devkit does; ATE as mean / median of the per-sequence RMSE).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from app.scoring import SCORER_VERSION
+from app.scoring.alignment import AlignmentResult, fit_alignment
+from app.scoring.association import associate, seconds_to_ns
+from app.scoring.errors import ScoringError
+from app.scoring.metrics import (
+    DriftResult,
+    RpeResult,
+    Stats,
+    accumulated_distances,
+    ate_errors,
+    drift,
+    drift_from_segments,
+    path_length_m,
+    rpe,
+    rpe_pairs,
+)
+from app.scoring.options import Alignment, EvaluationOptions, PairsFrom
+from app.scoring.trajectory import FloatArray, IntArray, Trajectory
+
+
+@dataclass(frozen=True, eq=False)
+class PoseSeries:
+    """Per matched pose (M,): reference time (ns), reference and aligned estimate positions (M, 3),
+    ATE translation (m) and rotation (deg), reference path distance from the first match (m)."""
+
+    t_ns: IntArray
+    ref_positions: FloatArray
+    est_positions: FloatArray
+    ate_trans_m: FloatArray
+    ate_rot_deg: FloatArray
+    distance_m: FloatArray
+
+
+@dataclass(frozen=True, eq=False)
+class TrajectoryEvaluation:
+    """All numbers of one (reference, estimate) evaluation, with the series behind them."""
+
+    scorer_version: str
+    options: EvaluationOptions
+    n_ref: int
+    n_est: int
+    matched: int
+    coverage: float
+    alignment: AlignmentResult
+    ate_trans: Stats
+    ate_rot_deg: Stats
+    rpe: RpeResult
+    drift: DriftResult
+    length_ref_m: float
+    length_est_m: float
+    series: PoseSeries
+
+    def to_dict(self) -> dict[str, object]:
+        """The §9 `drivebench evaluate --json` object (drift errors are null without segments)."""
+        return {
+            "scorer_version": self.scorer_version,
+            "matched": self.matched,
+            "coverage": self.coverage,
+            "alignment": self.alignment.to_dict(),
+            "ate": {"trans": self.ate_trans.to_dict(), "rot_deg": self.ate_rot_deg.to_dict()},
+            "rpe": self.rpe.to_dict(),
+            "drift": self.drift.to_dict(),
+            "length": {"ref_m": self.length_ref_m, "est_m": self.length_est_m},
+        }
+
+
+def evaluate_trajectory(
+    ref: Trajectory, est: Trajectory, options: EvaluationOptions = EvaluationOptions()
+) -> TrajectoryEvaluation:
+    """Score `est` against the reference `ref`. Raises a `ScoringError` subclass when undefined
+    (no match: AssociationError; degenerate alignment: AlignmentError; no RPE pair: MetricError)."""
+    if len(ref) == 0 or len(est) == 0:
+        raise ScoringError("empty trajectory: nothing to evaluate")
+    match = associate(
+        ref.t_ns,
+        est.t_ns,
+        options.association,
+        seconds_to_ns(options.max_diff_s),
+        seconds_to_ns(options.offset_s),
+    )
+    ri, ei = match.ref_index, match.est_index
+    ref_p, ref_q, ref_t = ref.positions[ri], ref.quat_xyzw[ri], ref.t_ns[ri]
+    est_p_raw, est_q_raw, est_t = est.positions[ei], est.quat_xyzw[ei], est.t_ns[ei]
+
+    alignment = fit_alignment(options.align, ref_p, est_p_raw, ref_q, est_q_raw)
+    est_p, est_q = alignment.apply(est_p_raw, est_q_raw)
+
+    ate_t, ate_r = ate_errors(ref_p, ref_q, est_p, est_q)
+
+    if options.rpe_pairs_from is PairsFrom.REF:
+        i, j = rpe_pairs(ref_t, ref_p, options.rpe_delta, options.rpe_unit, options.rpe_pairs)
+    else:
+        i, j = rpe_pairs(est_t, est_p, options.rpe_delta, options.rpe_unit, options.rpe_pairs)
+    rpe_result = rpe(
+        i,
+        j,
+        ref_p,
+        ref_q,
+        est_p,
+        est_q,
+        delta=options.rpe_delta,
+        unit=options.rpe_unit,
+        pairs=options.rpe_pairs,
+    )
+    drift_result = drift(options.drift_lengths_m, ref_p, ref_q, est_p, est_q)
+    distance = accumulated_distances(ref_p)
+
+    return TrajectoryEvaluation(
+        scorer_version=SCORER_VERSION,
+        options=options,
+        n_ref=len(ref),
+        n_est=len(est),
+        matched=len(match),
+        coverage=len(match) / len(ref),
+        alignment=alignment,
+        ate_trans=Stats.of(ate_t, "matched poses"),
+        ate_rot_deg=Stats.of(ate_r, "matched poses"),
+        rpe=rpe_result,
+        drift=drift_result,
+        length_ref_m=float(distance[-1]),
+        length_est_m=path_length_m(est_p),
+        series=PoseSeries(ref_t, ref_p, est_p, ate_t, ate_r, distance),
+    )
+
+
+def pool_evaluations(evals: Sequence[TrajectoryEvaluation]) -> dict[str, object]:
+    """Aggregate over sequences (the `aggregate` object of `drivebench evaluate-dir --json`).
+
+    - `drift`: segments of all sequences pooled, then averaged (KITTI devkit), per length and overall.
+    - `ate`: mean and median of the per-sequence translation RMSE, and stats over all matched poses.
+    - `rpe`: stats over all pairs of all sequences.
+    - `length`, `matched`, `coverage`: sums, and total matched / total reference poses.
+    """
+    if not evals:
+        return {"sequences": 0}
+    lengths = evals[0].drift.lengths_m
+    seg_len = np.concatenate([e.drift.segment_length_m for e in evals])
+    t_err = np.concatenate([e.drift.segment_t_err for e in evals])
+    r_err = np.concatenate([e.drift.segment_r_err for e in evals])
+    pooled_drift = drift_from_segments(lengths, seg_len, t_err, r_err)
+    rmse = np.array([e.ate_trans.rmse for e in evals])
+    n_ref = sum(e.n_ref for e in evals)
+    matched = sum(e.matched for e in evals)
+    return {
+        "sequences": len(evals),
+        "matched": matched,
+        "coverage": matched / n_ref if n_ref else 0.0,
+        "ate": {
+            "rmse_mean": float(rmse.mean()),
+            "rmse_median": float(np.median(rmse)),
+            "trans": Stats.of(np.concatenate([e.series.ate_trans_m for e in evals])).to_dict(),
+            "rot_deg": Stats.of(np.concatenate([e.series.ate_rot_deg for e in evals])).to_dict(),
+        },
+        "rpe": {
+            "delta": evals[0].rpe.delta,
+            "unit": evals[0].rpe.unit.value,
+            "trans": Stats.of(np.concatenate([e.rpe.trans_errors for e in evals])).to_dict(),
+            "rot_deg": Stats.of(np.concatenate([e.rpe.rot_errors_deg for e in evals])).to_dict(),
+        },
+        "drift": pooled_drift.to_dict(),
+        "length": {
+            "ref_m": float(sum(e.length_ref_m for e in evals)),
+            "est_m": float(sum(e.length_est_m for e in evals)),
+        },
+    }
+
+
+__all__ = [
+    "Alignment",
+    "EvaluationOptions",
+    "PoseSeries",
+    "TrajectoryEvaluation",
+    "evaluate_trajectory",
+    "pool_evaluations",
+]
