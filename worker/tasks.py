@@ -104,7 +104,7 @@ def register_tasks(celery: Celery) -> None:
         settings: Settings = task.app.conf.drivebench_settings
         return settings
 
-    @celery.task(name=SCORE_TASK, bind=True, acks_late=True, max_retries=MAX_TRANSIENT_RETRIES)
+    @celery.task(name=SCORE_TASK, bind=True, shared=False, acks_late=True, max_retries=MAX_TRANSIENT_RETRIES)
     def score_submission(self: Task, submission_id: int) -> dict[str, Any]:
         worker_id = worker_identity(self.request.hostname)
         try:
@@ -129,7 +129,7 @@ def register_tasks(celery: Celery) -> None:
         logger.info("submission %s: %s", submission_id, summary)
         return summary
 
-    @celery.task(name=SWEEP_TASK, bind=True, acks_late=True, max_retries=0)
+    @celery.task(name=SWEEP_TASK, bind=True, shared=False, acks_late=True, max_retries=0)
     def sweep(self: Task) -> dict[str, Any]:
         def send(submission_id: int) -> None:
             self.app.send_task(SCORE_TASK, args=[submission_id])
