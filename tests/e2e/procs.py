@@ -1,0 +1,155 @@
+"""Real processes for the end-to-end and worker tests: start, wait (always bounded), stop, no orphans."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import uuid
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import TypeVar
+from urllib.parse import urlsplit
+
+import redis
+
+ROOT = Path(__file__).resolve().parents[2]
+T = TypeVar("T")
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port: int = sock.getsockname()[1]
+        return port
+
+
+def wait_for(predicate: Callable[[], T | None], *, timeout_s: float, what: str, poll_s: float = 0.2) -> T:
+    """Poll `predicate` until it returns a truthy value; fail with `what` after `timeout_s`."""
+    deadline = time.monotonic() + timeout_s
+    last_error: BaseException | None = None
+    while time.monotonic() < deadline:
+        try:
+            value = predicate()
+        except Exception as exc:  # the service may still be starting
+            last_error = exc
+            value = None
+        if value:
+            return value
+        time.sleep(poll_s)
+    raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what} (last error: {last_error!r})")
+
+
+def children_of() -> dict[int, list[int]]:
+    """{ppid: [pid, ...]} for every live process, from /proc."""
+    tree: dict[int, list[int]] = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat", encoding="utf-8") as handle:
+                fields = handle.read().rsplit(")", 1)[1].split()
+        except (FileNotFoundError, ProcessLookupError, IndexError):
+            continue
+        if fields[0] == "Z":
+            continue
+        tree.setdefault(int(fields[1]), []).append(int(entry))
+    return tree
+
+
+def descendants(pid: int) -> set[int]:
+    tree = children_of()
+    found: set[int] = set()
+    stack = [pid]
+    while stack:
+        for child in tree.get(stack.pop(), []):
+            if child not in found:
+                found.add(child)
+                stack.append(child)
+    return found
+
+
+def alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat", encoding="utf-8") as handle:
+            return handle.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+class Proc:
+    """A child process in its own process group, output to a log file."""
+
+    def __init__(self, name: str, argv: Sequence[str], env: Mapping[str, str], log_dir: Path) -> None:
+        self.name = name
+        self.log_path = log_dir / f"{name}.log"
+        log_dir.mkdir(parents=True, exist_ok=True)
+        with self.log_path.open("ab") as log:
+            self.popen = subprocess.Popen(
+                list(argv),
+                env=dict(env),
+                cwd=ROOT,
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,
+            )
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+    def log(self) -> str:
+        return self.log_path.read_text(encoding="utf-8", errors="replace")
+
+    def stop(self, sig: int = signal.SIGTERM, grace_s: float = 15.0) -> None:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(self.pid, sig)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            self.popen.wait(timeout=grace_s)
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(self.pid, signal.SIGKILL)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            self.popen.wait(timeout=5)
+
+
+def drivebench(*args: str) -> list[str]:
+    return [sys.executable, "-m", "app.cli", *args]
+
+
+def worker_argv(node: str, concurrency: int = 1) -> list[str]:
+    return drivebench("worker", "--concurrency", str(concurrency), "--hostname", node, "--loglevel", "INFO")
+
+
+def worker_ready(proc: Proc) -> bool:
+    if proc.popen.poll() is not None:
+        raise AssertionError(f"{proc.name} exited with {proc.popen.returncode}:\n{proc.log()[-3000:]}")
+    return " ready." in proc.log()
+
+
+LOCK_KEY = "drivebench-test-owner"
+
+
+@contextlib.contextmanager
+def private_redis_db(base_url: str) -> Iterator[str]:
+    """A Redis database no other test run uses: the first of 1..14 that is empty, claimed with a
+    key (SET NX with expiry), flushed afterwards. Parallel runs on one Redis server never share
+    a queue."""
+    parts = urlsplit(base_url)
+    owner = uuid.uuid4().hex
+    for number in range(1, 15):
+        client = redis.Redis(host=parts.hostname or "127.0.0.1", port=parts.port or 6379, db=number)
+        if client.dbsize() == 0 and client.set(LOCK_KEY, owner, nx=True, ex=900):
+            try:
+                yield parts._replace(path=f"/{number}").geturl()
+            finally:
+                if client.get(LOCK_KEY) == owner.encode():
+                    client.flushdb()
+                client.close()
+            return
+        client.close()
+    raise AssertionError(f"no free Redis database among 1..14 on {base_url}")
