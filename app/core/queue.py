@@ -44,6 +44,13 @@ class TaskQueue:
                     broker_connection_retry_on_startup=True,
                     broker_connection_timeout=5,
                 )
+                # Embedded default: kombu's filesystem transport needs its folders (shared with the
+                # workers, see app.embedded); None for Redis and other brokers.
+                from app.embedded import filesystem_transport_options
+
+                transport_options = filesystem_transport_options(self.broker_url)
+                if transport_options is not None:
+                    app.conf.broker_transport_options = transport_options
                 self._celery = app
             return self._celery
 
