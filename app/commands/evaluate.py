@@ -1,11 +1,427 @@
-"""`drivebench evaluate` and `drivebench evaluate-dir` (owned by the scorer work, issue 2)."""
+"""`drivebench evaluate REF EST` and `drivebench evaluate-dir REF_DIR EST_DIR` (DESIGN.md §9).
+
+The same scorer as the leaderboard (`app.scoring`), on local files. Numbers are printed as a table, or
+as the §9 JSON object with `--json`. numpy / scipy / matplotlib are imported inside the handlers so
+that other `drivebench` commands start fast.
+
+Exit codes: 0 all scored; 2 bad input (one `error:` line); `evaluate-dir` returns 1 when some
+sequences could not be scored (they are reported in the output, the rest are still scored).
+"""
 
 from __future__ import annotations
 
 import argparse
-from typing import Any
+import json
+import math
+import sys
+import time
+from collections.abc import Iterable, Iterator, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, TextIO, TypeVar
+
+from app.core.errors import UserError
+
+if TYPE_CHECKING:
+    from app.scoring.evaluation import TrajectoryEvaluation
+    from app.scoring.options import EvaluationOptions
+    from app.scoring.trajectory import IntArray, Trajectory
+
+FORMATS = ("tum", "kitti", "euroc", "drive")
+TRAJECTORY_SUFFIXES = {".txt", ".csv", ".tum"}
+
+T = TypeVar("T")
+
+
+# ---------------------------------------------------------------------------------------------
+# Parser
+
+
+def _drift_lengths(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(part) for part in text.split(",") if part.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated metres like 10,20,50, got {text!r}"
+        ) from None
+    if not values or any(not (math.isfinite(v) and v > 0) for v in values):
+        raise argparse.ArgumentTypeError(f"lengths must be positive numbers, got {text!r}")
+    return values
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _add_scoring_options(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("scoring options (defaults: the benchmark's odometry protocol)")
+    group.add_argument("--ref-format", choices=FORMATS, default="tum", help="reference format (default tum)")
+    group.add_argument("--est-format", choices=FORMATS, default="tum", help="estimate format (default tum)")
+    group.add_argument(
+        "--align",
+        choices=("none", "se3", "sim3", "posyaw", "origin"),
+        default="posyaw",
+        help="alignment of the estimate onto the reference (default posyaw: 4-DOF x, y, z, yaw)",
+    )
+    group.add_argument(
+        "--association",
+        choices=("one-to-one", "nearest"),
+        default="one-to-one",
+        help="time association: one-to-one greedy by |dt| (default) or evo's nearest",
+    )
+    group.add_argument(
+        "--max-diff", type=_finite_float, default=0.02, metavar="S", help="max |dt| in s (0.02)"
+    )
+    group.add_argument(
+        "--offset", type=_finite_float, default=0.0, metavar="S", help="added to estimate times (s)"
+    )
+    group.add_argument("--rpe-delta", type=_finite_float, default=2.0, metavar="X", help="RPE separation (2)")
+    group.add_argument("--rpe-unit", choices=("s", "m", "f"), default="s", help="unit of --rpe-delta (s)")
+    group.add_argument(
+        "--rpe-pairs", choices=("all", "consecutive"), default="all", help="RPE pairing (default all)"
+    )
+    group.add_argument(
+        "--rpe-pairs-from",
+        choices=("ref", "est"),
+        default="ref",
+        help="measure RPE separations on the reference (default) or the estimate (evo's default)",
+    )
+    group.add_argument(
+        "--drift-lengths",
+        type=_drift_lengths,
+        default=(10.0, 20.0, 50.0, 100.0, 200.0),
+        metavar="L1,L2,..",
+        help="drift segment lengths in metres (10,20,50,100,200)",
+    )
+    group.add_argument("--times", type=Path, metavar="FILE", help="KITTI timestamps for both files")
+    group.add_argument("--ref-times", type=Path, metavar="FILE", help="KITTI timestamps of the reference")
+    group.add_argument("--est-times", type=Path, metavar="FILE", help="KITTI timestamps of the estimate")
+    parser.add_argument("--json", action="store_true", help="print one JSON object (DESIGN.md §9)")
 
 
 def register(subparsers: Any) -> None:
-    parser: argparse.ArgumentParser = subparsers.add_parser("evaluate", help="score a trajectory locally")
-    parser.set_defaults(handler=lambda args: 0)
+    one: argparse.ArgumentParser = subparsers.add_parser(
+        "evaluate",
+        help="score a trajectory locally against a reference",
+        description="Score an estimated trajectory against a reference: ATE, RPE and KITTI drift.",
+    )
+    one.add_argument("ref", type=Path, metavar="REF", help="reference (ground-truth) trajectory file")
+    one.add_argument("est", type=Path, metavar="EST", help="estimated trajectory file")
+    _add_scoring_options(one)
+    one.add_argument(
+        "--plot", type=Path, metavar="FILE", help="write a figure (top-down view, error over distance)"
+    )
+    one.set_defaults(handler=run_evaluate)
+
+    many: argparse.ArgumentParser = subparsers.add_parser(
+        "evaluate-dir",
+        help="score every trajectory of a directory against the same-named references",
+        description=(
+            "Score each file of EST_DIR against the file of REF_DIR with the same name (extension "
+            "ignored); missing or unscorable sequences are reported, the rest pooled."
+        ),
+    )
+    many.add_argument("ref_dir", type=Path, metavar="REF_DIR")
+    many.add_argument("est_dir", type=Path, metavar="EST_DIR")
+    _add_scoring_options(many)
+    many.add_argument("--plot", type=Path, metavar="DIR", help="write one figure per sequence into DIR")
+    many.set_defaults(handler=run_evaluate_dir)
+
+
+# ---------------------------------------------------------------------------------------------
+# Shared pieces
+
+
+def options_from_args(args: argparse.Namespace) -> EvaluationOptions:
+    from app.scoring.options import EvaluationOptions
+
+    return EvaluationOptions(
+        align=args.align,
+        association=args.association,
+        max_diff_s=args.max_diff,
+        offset_s=args.offset,
+        rpe_delta=args.rpe_delta,
+        rpe_unit=args.rpe_unit,
+        rpe_pairs=args.rpe_pairs,
+        rpe_pairs_from=args.rpe_pairs_from,
+        drift_lengths_m=tuple(args.drift_lengths),
+    )
+
+
+def _times_for(path: Path | None, name: str | None) -> IntArray | None:
+    """Timestamps from FILE, or for `evaluate-dir` from DIR/<name>.txt or DIR/<name>/times.txt."""
+    from app.scoring.formats import read_timestamps
+
+    if path is None:
+        return None
+    if path.is_dir() and name is not None:
+        for candidate in (path / f"{name}.txt", path / name / "times.txt"):
+            if candidate.is_file():
+                return read_timestamps(candidate)
+        raise UserError(f"{path}: no timestamps file {name}.txt or {name}/times.txt")
+    return read_timestamps(path)
+
+
+def _load(path: Path, fmt: str, times: Path | None, name: str | None = None) -> Trajectory:
+    from app.scoring.formats import read_trajectory
+
+    if not path.is_file():
+        raise UserError(f"{path}: no such file")
+    times_ns = _times_for(times, name) if fmt == "kitti" else None
+    if fmt == "kitti" and times_ns is None:
+        raise UserError(
+            f"{path}: KITTI files have no timestamps; pass --times FILE (or --ref-times/--est-times)"
+        )
+    return read_trajectory(path, fmt, times_ns=times_ns)
+
+
+def _ref_times(args: argparse.Namespace) -> Path | None:
+    return args.ref_times if args.ref_times is not None else args.times
+
+
+def _est_times(args: argparse.Namespace) -> Path | None:
+    return args.est_times if args.est_times is not None else args.times
+
+
+def _write_plot(evaluation: TrajectoryEvaluation, path: Path, title: str) -> None:
+    from app.plots.trajectory import plot_evaluation
+
+    try:
+        plot_evaluation(evaluation, path, title=title)
+    except OSError as exc:
+        raise UserError(f"{path}: cannot write plot: {exc.strerror or exc}") from None
+
+
+def _json_safe(value: Any) -> Any:
+    """NaN/inf are not JSON: write them as null (they only arise for undefined quantities)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def _print_json(obj: dict[str, Any], out: TextIO) -> None:
+    out.write(json.dumps(_json_safe(obj), indent=2, allow_nan=False))
+    out.write("\n")
+
+
+# ---------------------------------------------------------------------------------------------
+# evaluate
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    from app.scoring.evaluation import evaluate_trajectory
+
+    options = options_from_args(args)
+    ref = _load(args.ref, args.ref_format, _ref_times(args))
+    est = _load(args.est, args.est_format, _est_times(args))
+    evaluation = evaluate_trajectory(ref, est, options)
+    if args.plot is not None:
+        _write_plot(evaluation, args.plot, title=args.est.name)
+    if args.json:
+        _print_json(evaluation.to_dict(), sys.stdout)
+    else:
+        sys.stdout.write(format_evaluation(evaluation, ref_name=str(args.ref), est_name=str(args.est)))
+    return 0
+
+
+def _fmt(value: float | None, digits: int = 4) -> str:
+    if value is None or not math.isfinite(value):
+        return "-"
+    return f"{value:.{digits}f}"
+
+
+def format_evaluation(evaluation: TrajectoryEvaluation, *, ref_name: str, est_name: str) -> str:
+    """The readable table of `drivebench evaluate`."""
+    import numpy as np
+
+    e = evaluation
+    o = e.options
+    a = e.alignment
+    yaw_deg = math.degrees(math.atan2(a.rotation[1, 0], a.rotation[0, 0]))
+    tilt_deg = math.degrees(math.acos(max(-1.0, min(1.0, float(a.rotation[2, 2])))))
+    t = np.array2string(a.translation, precision=3, suppress_small=True)
+    lines = [
+        f"drivebench evaluate (scorer {e.scorer_version})",
+        f"  reference   {ref_name}: {e.n_ref} poses",
+        f"  estimate    {est_name}: {e.n_est} poses",
+        f"  matched     {e.matched} pairs, coverage {100 * e.coverage:.1f} % "
+        f"({o.association.value}, max diff {o.max_diff_s:g} s, offset {o.offset_s:g} s)",
+        f"  alignment   {a.method.value}: scale {a.scale:.6f}, yaw {yaw_deg:.3f} deg, "
+        f"tilt {tilt_deg:.3f} deg, translation {t} m",
+        f"  length      ref {e.length_ref_m:.3f} m : est {e.length_est_m:.3f} m",
+        "",
+        f"  {'':22}{'rmse':>10}{'mean':>10}{'median':>10}{'std':>10}{'min':>10}{'max':>10}{'n':>9}",
+    ]
+    rpe_label = f"({o.rpe_delta:g} {o.rpe_unit.value}, {o.rpe_pairs.value}, from {o.rpe_pairs_from.value})"
+    for label, stats in (
+        ("ATE trans (m)", e.ate_trans),
+        ("ATE rot (deg)", e.ate_rot_deg),
+        ("RPE trans (m)", e.rpe.trans),
+        ("RPE rot (deg)", e.rpe.rot_deg),
+    ):
+        values = "".join(
+            f"{_fmt(v):>10}" for v in (stats.rmse, stats.mean, stats.median, stats.std, stats.min, stats.max)
+        )
+        lines.append(f"  {label:22}{values}{stats.n:>9}")
+    lines.append(f"  RPE pairs {rpe_label}")
+    lines += ["", f"  {'drift length (m)':22}{'segments':>10}{'t_err (%)':>12}{'r_err (deg/m)':>15}"]
+    for entry in e.drift.per_length:
+        lines.append(
+            f"  {entry.length_m:<22g}{entry.segments:>10}{_fmt(entry.t_err_pct, 3):>12}"
+            f"{_fmt(entry.r_err_deg_per_m, 5):>15}"
+        )
+    segments = int(e.drift.segment_t_err.size)
+    lines.append(
+        f"  {'all':22}{segments:>10}{_fmt(e.drift.t_err_pct, 3):>12}{_fmt(e.drift.r_err_deg_per_m, 5):>15}"
+    )
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------------------------------------
+# evaluate-dir
+
+
+def _trajectory_files(directory: Path) -> dict[str, Path]:
+    if not directory.is_dir():
+        raise UserError(f"{directory}: not a directory")
+    files: dict[str, Path] = {}
+    for path in sorted(directory.iterdir()):
+        if path.name.startswith(".") or not path.is_file() or path.suffix.lower() not in TRAJECTORY_SUFFIXES:
+            continue
+        if path.stem in files:
+            raise UserError(
+                f"{directory}: two files for sequence {path.stem!r}: {files[path.stem].name}, {path.name}"
+            )
+        files[path.stem] = path
+    return files
+
+
+class Progress:
+    """A one-line progress bar on a terminal stream; silent when the stream is not a TTY."""
+
+    def __init__(self, total: int, stream: TextIO, label: str = "evaluating") -> None:
+        self.total = total
+        self.stream = stream
+        self.label = label
+        self.enabled = bool(getattr(stream, "isatty", lambda: False)())
+        self.start = time.monotonic()
+
+    def show(self, done: int, current: str) -> None:
+        if not self.enabled or self.total == 0:
+            return
+        width = 24
+        filled = round(width * done / self.total)
+        elapsed = time.monotonic() - self.start
+        bar = "#" * filled + "." * (width - filled)
+        self.stream.write(f"\r{self.label} [{bar}] {done}/{self.total} {elapsed:5.1f}s {current[:40]:<40}")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.enabled and self.total:
+            self.stream.write("\r" + " " * 100 + "\r")
+            self.stream.flush()
+
+    def wrap(self, items: Sequence[T], name: Any) -> Iterator[T]:
+        for k, item in enumerate(items):
+            self.show(k, str(name(item)))
+            yield item
+        self.show(len(items), "")
+        self.close()
+
+
+def run_evaluate_dir(args: argparse.Namespace) -> int:
+    from app.scoring import SCORER_VERSION
+    from app.scoring.errors import ScoringError
+    from app.scoring.evaluation import evaluate_trajectory, pool_evaluations
+
+    options = options_from_args(args)
+    refs = _trajectory_files(args.ref_dir)
+    ests = _trajectory_files(args.est_dir)
+    if not refs:
+        raise UserError(f"{args.ref_dir}: no trajectory files (*.txt, *.csv)")
+    if args.plot is not None:
+        args.plot.mkdir(parents=True, exist_ok=True)
+
+    results: dict[str, TrajectoryEvaluation] = {}
+    errors: dict[str, str] = {}
+    names = sorted(refs)
+    for name in Progress(len(names), sys.stderr).wrap(names, lambda n: n):
+        if name not in ests:
+            errors[name] = f"no estimate file for sequence {name!r} in {args.est_dir}"
+            continue
+        try:
+            ref = _load(refs[name], args.ref_format, _ref_times(args), name)
+            est = _load(ests[name], args.est_format, _est_times(args), name)
+            evaluation = evaluate_trajectory(ref, est, options)
+        except (ScoringError, UserError) as exc:
+            errors[name] = str(exc)
+            continue
+        results[name] = evaluation
+        if args.plot is not None:
+            _write_plot(evaluation, args.plot / f"{name}.png", title=name)
+    unmatched = sorted(set(ests) - set(refs))
+
+    sequences: dict[str, Any] = {}
+    for name in names:
+        sequences[name] = results[name].to_dict() if name in results else {"error": errors[name]}
+    aggregate = pool_evaluations([results[name] for name in names if name in results])
+    aggregate["failed"] = len(errors)
+    aggregate["complete"] = not errors
+    report = {"scorer_version": SCORER_VERSION, "sequences": sequences, "aggregate": aggregate}
+    if unmatched:
+        report["unmatched_estimates"] = unmatched
+    if args.json:
+        _print_json(report, sys.stdout)
+    else:
+        sys.stdout.write(format_directory(results, errors, aggregate, unmatched, names))
+    if not results:
+        raise UserError(f"no sequence could be scored ({len(errors)} failed); see the report above")
+    return 1 if errors else 0
+
+
+def format_directory(
+    results: dict[str, TrajectoryEvaluation],
+    errors: dict[str, str],
+    aggregate: dict[str, Any],
+    unmatched: Iterable[str],
+    names: Sequence[str],
+) -> str:
+    width = max([len(n) for n in names] + [8])
+    head = (
+        f"{'sequence':<{width}}  {'matched':>8} {'cover%':>7} {'ATE rmse':>9} {'RPE t':>9} {'RPE r':>8} "
+        f"{'t_err%':>7} {'r_err':>8} {'L_ref':>9} {'L_est':>9}"
+    )
+    lines = [head, "-" * len(head)]
+    for name in names:
+        if name in errors:
+            lines.append(f"{name:<{width}}  FAILED: {errors[name]}")
+            continue
+        e = results[name]
+        lines.append(
+            f"{name:<{width}}  {e.matched:>8} {100 * e.coverage:>7.1f} {_fmt(e.ate_trans.rmse):>9} "
+            f"{_fmt(e.rpe.trans.rmse):>9} {_fmt(e.rpe.rot_deg.rmse, 3):>8} {_fmt(e.drift.t_err_pct, 3):>7} "
+            f"{_fmt(e.drift.r_err_deg_per_m, 5):>8} {e.length_ref_m:>9.1f} {e.length_est_m:>9.1f}"
+        )
+    if results:
+        drift = aggregate["drift"]
+        ate = aggregate["ate"]
+        lines += [
+            "-" * len(head),
+            f"{len(results)} scored, {len(errors)} failed; "
+            f"pooled drift t_err {_fmt(drift['t_err_pct'], 3)} %, "
+            f"r_err {_fmt(drift['r_err_deg_per_m'], 5)} deg/m; ATE rmse mean {_fmt(ate['rmse_mean'])} m, "
+            f"median {_fmt(ate['rmse_median'])} m",
+        ]
+    extra = list(unmatched)
+    if extra:
+        lines.append(f"estimate files without a reference (ignored): {', '.join(extra)}")
+    return "\n".join(lines) + "\n"
