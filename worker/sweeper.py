@@ -35,31 +35,24 @@ SendTask = Callable[[int], None]
 
 @dataclass(frozen=True)
 class SweepReport:
-    """What one pass did: submission ids sent again, re-queued (and sent), failed, and sends that
-    raised (those rows stay `queued` and are retried by the next pass)."""
+    """What one pass did: submission ids whose task was sent again (stale `queued` ones and expired
+    `running` ones put back to `queued`), ids marked `failed`, and sends that raised (those rows
+    stay `queued` with a fresh `last_sent_at`, so a later pass sends them again)."""
 
     resent: tuple[int, ...] = ()
-    requeued: tuple[int, ...] = ()
     failed: tuple[int, ...] = ()
     send_errors: tuple[int, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "resent": list(self.resent),
-            "requeued": list(self.requeued),
             "failed": list(self.failed),
             "send_errors": list(self.send_errors),
         }
 
     @property
     def empty(self) -> bool:
-        return not (self.resent or self.requeued or self.failed or self.send_errors)
-
-
-def _ids(value: Any) -> tuple[int, ...]:
-    if value is None:
-        return ()
-    return tuple(int(getattr(item, "id", item)) for item in value)
+        return not (self.resent or self.failed or self.send_errors)
 
 
 def sweep_once(
@@ -70,16 +63,18 @@ def sweep_once(
 
     now = now or datetime.now(UTC)
     with database.session() as db:
-        outcome = service.requeue_lost(db, now)
-    resent, requeued, failed = _ids(outcome.resent), _ids(outcome.requeued), _ids(outcome.failed)
+        outcome = service.requeue_lost(db, now, settings=settings)
+    # Committed: only now may the messages go out (a worker must find the row in its new state).
     send_errors = []
-    for submission_id in (*resent, *requeued):
+    for submission_id in outcome.resend:
         try:
             send(submission_id)
         except Exception:
-            logger.exception("could not send submission %s; the next pass retries", submission_id)
+            logger.exception("could not send submission %s; a later pass re-sends it", submission_id)
             send_errors.append(submission_id)
-    report = SweepReport(resent=resent, requeued=requeued, failed=failed, send_errors=tuple(send_errors))
+    report = SweepReport(
+        resent=tuple(outcome.resend), failed=tuple(outcome.failed), send_errors=tuple(send_errors)
+    )
     if not report.empty:
         logger.info("sweep: %s", report.to_dict())
     return report
