@@ -372,39 +372,33 @@ class Baseline:
     metadata: Mapping[str, str] = field(default_factory=dict)
 
 
-def find_baselines(benchmark_dir: Path) -> list[Baseline]:
-    """Baselines the generator wrote: `baselines/baselines.yaml` (or .json) listing entries
-    `{archive, track, method_name, format, ...metadata}` relative to that file."""
-    import yaml
+#: Metadata keys of a baseline's `<method>.json` that are sent as submission form fields.
+BASELINE_FORM_FIELDS = ("description", "setting", "runtime_s", "hardware", "paper_url", "code_url")
 
-    for name in ("baselines.yaml", "baselines.yml", "baselines.json"):
-        index = benchmark_dir / "baselines" / name
-        if index.is_file():
-            break
-    else:
+
+def find_baselines(benchmark_dir: Path) -> list[Baseline]:
+    """Baselines the generator wrote (`app.benchmarks.baselines`): `baselines/<track>/<method>.zip`
+    beside `<method>.json` = {"method", "track", "format", "setting", "description", ...}, in a
+    stable order (track, method)."""
+    root = benchmark_dir / "baselines"
+    if not root.is_dir():
         return []
-    raw = yaml.safe_load(index.read_text(encoding="utf-8")) or {}
-    entries = raw.get("baselines", raw) if isinstance(raw, dict) else raw
-    if not isinstance(entries, list):
-        raise UserError(f"{index}: expected a list of baselines")
     baselines = []
-    for position, entry in enumerate(entries):
-        if not isinstance(entry, dict) or not {"archive", "track"} <= entry.keys():
-            raise UserError(f"{index}: baseline {position}: needs at least 'archive' and 'track'")
-        meta = {
-            k: str(v)
-            for k, v in entry.items()
-            if k not in ("archive", "track", "method_name", "method", "format") and v is not None
-        }
+    for meta_path in sorted(root.glob("*/*.json")):
+        try:
+            meta = json.loads(meta_path.read_text(encoding="utf-8"))
+        except json.JSONDecodeError as exc:
+            raise UserError(f"{meta_path}: line {exc.lineno}: not valid JSON ({exc.msg})") from None
+        archive = meta_path.with_suffix(".zip")
+        if not isinstance(meta, dict) or not archive.is_file():
+            raise UserError(f"{meta_path}: expected a JSON object beside {archive.name}")
         baselines.append(
             Baseline(
-                archive=(index.parent / str(entry["archive"])).resolve(),
-                track=str(entry["track"]),
-                method_name=str(
-                    entry.get("method_name") or entry.get("method") or Path(entry["archive"]).stem
-                ),
-                fmt=str(entry.get("format", "tum")),
-                metadata=meta,
+                archive=archive.resolve(),
+                track=str(meta.get("track") or meta_path.parent.name),
+                method_name=str(meta.get("method") or meta_path.stem),
+                fmt=str(meta.get("format") or "tum"),
+                metadata={k: str(meta[k]) for k in BASELINE_FORM_FIELDS if meta.get(k) is not None},
             )
         )
     return baselines

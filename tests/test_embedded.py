@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import sys
@@ -149,22 +150,31 @@ def test_state_survives_reload(tmp_path: Path) -> None:
     assert again.data["baselines"] == {"odometry:wheel": 3}
 
 
-def test_find_baselines_reads_the_generator_index(tmp_path: Path) -> None:
-    (tmp_path / "baselines").mkdir()
-    (tmp_path / "baselines" / "baselines.yaml").write_text(
-        "baselines:\n"
-        "  - {archive: odometry/wheel.zip, track: odometry, method_name: Wheel odometry, setting: wheel}\n"
-        "  - {archive: pr.zip, track: place-recognition}\n",
-        encoding="utf-8",
-    )
+def test_find_baselines_reads_the_generator_layout(tmp_path: Path) -> None:
+    for track, method, meta in (
+        (
+            "odometry",
+            "wheel-odometry",
+            {"setting": "wheel", "description": "encoders only", "sessions": 2},
+        ),
+        ("place-recognition", "place-recognizer", {"format": "tum", "monocular": False}),
+    ):
+        folder = tmp_path / "baselines" / track
+        folder.mkdir(parents=True)
+        (folder / f"{method}.zip").write_bytes(b"PK\x05\x06" + b"\x00" * 18)
+        (folder / f"{method}.json").write_text(json.dumps({"method": method, "track": track, **meta}))
     found = find_baselines(tmp_path)
     assert [(b.track, b.method_name, b.fmt) for b in found] == [
-        ("odometry", "Wheel odometry", "tum"),
-        ("place-recognition", "pr", "tum"),
+        ("odometry", "wheel-odometry", "tum"),
+        ("place-recognition", "place-recognizer", "tum"),
     ]
-    assert found[0].archive == (tmp_path / "baselines" / "odometry" / "wheel.zip").resolve()
-    assert found[0].metadata == {"setting": "wheel"}
+    assert found[0].archive == (tmp_path / "baselines" / "odometry" / "wheel-odometry.zip").resolve()
+    assert found[0].metadata == {"description": "encoders only", "setting": "wheel"}
+    assert found[1].metadata == {}
     assert find_baselines(tmp_path / "nowhere") == []
+    (tmp_path / "baselines" / "odometry" / "broken.json").write_text("{\n  oops")
+    with pytest.raises(UserError, match=r"broken.json: line 2: not valid JSON"):
+        find_baselines(tmp_path)
 
 
 def test_prune_processed_deletes_only_old_messages(tmp_path: Path) -> None:
