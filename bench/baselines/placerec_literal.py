@@ -169,6 +169,7 @@ def evaluate(
     weights = [0.0] * n
     failures = 0
     distances = []
+    covariances = []
     loc_T = [
         make_T(np.asarray(p, float), quat_to_matrix(np.asarray(q, float))) @ T_C_CP
         for p, q in zip(loc_positions, loc_quats, strict=True)
@@ -198,6 +199,7 @@ def evaluate(
             d2 = float(delta @ np.linalg.inv(sigma) @ delta)
             d = math.sqrt(max(d2, 0.0))
             distances.append(d)
+            covariances.append(sigma)
             failed = d > gate if mode == "paper" else d2 > gate
             if failed:
                 weights[a] += 0.5
@@ -235,5 +237,6 @@ def evaluate(
         "duration_s": duration,
         "s_prf": s_prf,
         "distances": distances,
+        "covariances": covariances,
         "bins": bins,
     }
