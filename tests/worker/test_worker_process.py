@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
 from app.core.settings import Settings
-from tests.e2e.procs import Proc, private_redis_db, wait_for, worker_argv, worker_ready
+from tests.e2e.procs import Proc, wait_for, worker_argv, worker_ready
 from worker.celery_app import create_celery_app
 
 pytestmark = pytest.mark.services
@@ -34,12 +33,6 @@ def _ping_nodes(settings: Settings, expected: int) -> set[str]:
         return wait_for(names, timeout_s=30, what=f"{expected} workers answering ping")
     finally:
         celery.close()
-
-
-@pytest.fixture
-def redis_broker(redis_url: str) -> Iterator[str]:
-    with private_redis_db(redis_url) as url:
-        yield url
 
 
 def test_two_embedded_workers_answer_ping_over_the_filesystem_transport(tmp_path: Path) -> None:
