@@ -145,3 +145,53 @@ def trajectory_archive(sessions: tuple[str, ...] = TEST_SESSIONS, *, scale: floa
     return zip_archive(
         {session_to_filename(name): estimate_text(ALL_SESSIONS.index(name), scale=scale) for name in sessions}
     )
+
+
+def load_tiny(db: Any, root: Path, **kwargs: Any) -> None:
+    """Write and load the tiny benchmark (committed)."""
+    from app.benchmarks.folder import read_benchmark
+    from app.benchmarks.service import load_benchmark
+
+    load_benchmark(db, read_benchmark(write_tiny_benchmark(root, **kwargs)))
+    db.commit()
+
+
+def make_user(db: Any, name: str = "alice", *, admin: bool = False) -> Any:
+    from app.accounts.service import create_user
+
+    user = create_user(db, name, f"{name}@example.org", "password-123", admin=admin)
+    db.commit()
+    return user
+
+
+def submit(
+    db: Any,
+    user: Any,
+    content: bytes,
+    *,
+    track: str = "odometry",
+    method: str = "m1",
+    fmt: str = "tum",
+    filename: str = "results.zip",
+    settings: Any = None,
+    **form: Any,
+) -> Any:
+    """Create a submission through the service (committed) and return it."""
+    from app.core.queue import TaskBuffer
+    from app.core.settings import Settings
+    from app.submissions.schemas import SubmissionCreate
+    from app.submissions.service import create_submission
+
+    tasks = TaskBuffer()
+    created = create_submission(
+        db,
+        tasks,
+        settings or Settings(),
+        user,
+        SubmissionCreate(track=track, method_name=method, format=fmt, **form),
+        io.BytesIO(content),
+        filename,
+    )
+    db.commit()
+    assert tasks.pending == [("scoring.score_submission", [created.submission.id])]
+    return created.submission

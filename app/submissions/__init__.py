@@ -1,0 +1,1 @@
+"""Submissions: upload (safe archives, quota), lifecycle, scoring (`scoring.score_submission`), sweeping."""

@@ -1,0 +1,79 @@
+"""API schemas of submissions and their results."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any
+
+from pydantic import BaseModel, Field
+
+
+class SubmissionCreate(BaseModel):
+    """The form fields of `POST /api/v1/submissions` (the file comes separately)."""
+
+    track: str = Field(min_length=1, max_length=100)
+    method_name: str = Field(min_length=1, max_length=100)
+    format: str = "tum"
+    description: str = Field(default="", max_length=10_000)
+    setting: str = Field(default="", max_length=100, description="sensors used: mono, stereo, +IMU, ...")
+    runtime_s: float | None = Field(default=None, ge=0)
+    hardware: str = Field(default="", max_length=200)
+    paper_url: str = Field(default="", max_length=500)
+    code_url: str = Field(default="", max_length=500)
+    anonymous: bool = False
+
+
+class QuotaRead(BaseModel):
+    remaining_day: int | None
+    remaining_month: int | None
+    remaining_rejected_day: int | None
+    next_allowed_at: datetime | None
+    day_resets_at: datetime | None
+    month_resets_at: datetime | None
+
+
+class SubmissionAccepted(BaseModel):
+    id: int
+    status: str
+    url: str
+    quota: QuotaRead
+
+
+class ResultsRead(BaseModel):
+    gt_version: int
+    scorer_version: str
+    complete: bool
+    aggregate: dict[str, Any]
+    sessions: dict[str, dict[str, Any]]
+
+
+class SubmissionRead(BaseModel):
+    id: int
+    status: str
+    error: str | None
+    track: str
+    method_name: str
+    format: str
+    owner: str | None = Field(description="null for anonymous entries shown to others")
+    anonymous: bool
+    published: bool
+    is_baseline: bool
+    attempts: int
+    created_at: datetime
+    queued_at: datetime | None
+    started_at: datetime | None
+    finished_at: datetime | None
+    results: ResultsRead | None
+    history: list[dict[str, Any]] = Field(default_factory=list, description="earlier result versions")
+
+
+class SubmissionSummary(BaseModel):
+    id: int
+    status: str
+    track: str
+    method_name: str
+    published: bool
+    created_at: datetime
+    finished_at: datetime | None
+    rank_value: float | None
+    complete: bool | None

@@ -1,0 +1,392 @@
+"""Submission lifecycle: upload, visibility, publish/withdraw, sweeping and re-scoring.
+
+Services flush, never commit; tasks go into the caller's `TaskBuffer` and are published after the
+commit. Visibility: the owner and admins see everything of a submission; others see it only when it
+is published, not hidden and not expired, and never learn the owner of an anonymous entry.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import datetime, timedelta
+from typing import Any, BinaryIO
+
+from sqlalchemy.orm import Session
+
+from app.benchmarks.repository import BenchmarkRepository
+from app.core import storage
+from app.core.queue import TaskBuffer
+from app.core.settings import Settings
+from app.models import (
+    ACTIVE_STATUSES,
+    Benchmark,
+    Method,
+    RuleEvent,
+    Submission,
+    SubmissionStatus,
+    Track,
+    User,
+    utcnow,
+)
+from app.scoring import SCORER_VERSION
+from app.scoring.formats import TrajectoryFormat
+from app.submissions import archive
+from app.submissions.archive import archive_limits
+from app.submissions.exceptions import (
+    InvalidSubmission,
+    InvalidTransition,
+    NoBenchmark,
+    SubmissionNotFound,
+    TrackNotFound,
+    UploadTooLarge,
+)
+from app.submissions.quota import QuotaStatus, check_and_reserve, quota_status
+from app.submissions.repository import MethodRepository, SubmissionRepository
+from app.submissions.schemas import SubmissionCreate
+
+log = logging.getLogger(__name__)
+
+TERMINAL_STATUSES = (
+    SubmissionStatus.SCORED,
+    SubmissionStatus.REJECTED,
+    SubmissionStatus.FAILED,
+    SubmissionStatus.CANCELLED,
+    SubmissionStatus.WITHDRAWN,
+)
+
+
+def current_benchmark(db: Session) -> Benchmark:
+    benchmark = BenchmarkRepository(db).the_only()
+    if benchmark is None:
+        raise NoBenchmark("no benchmark is loaded yet (host: `drivebench dataset load BENCH`)")
+    return benchmark
+
+
+def get_track(db: Session, name: str) -> Track:
+    benchmark = current_benchmark(db)
+    track = BenchmarkRepository(db).track_by_name(benchmark.id, name)
+    if track is None:
+        known = ", ".join(t.name for t in BenchmarkRepository(db).tracks(benchmark.id)) or "none"
+        raise TrackNotFound(f"no track {name!r} (tracks: {known})")
+    return track
+
+
+def track_session_names(db: Session, track: Track) -> list[str]:
+    return [entry.session.name for entry in BenchmarkRepository(db).track_entries(track.id)]
+
+
+def _method_for(db: Session, user: User, form: SubmissionCreate) -> Method:
+    methods = MethodRepository(db)
+    method = methods.by_name(user.id, form.method_name.strip())
+    if method is None:
+        method = methods.add(Method(user_id=user.id, name=form.method_name.strip(), created_at=utcnow()))
+    for field in ("setting", "hardware", "paper_url", "code_url", "description"):
+        value = getattr(form, field)
+        if value:
+            setattr(method, field, value)
+    if form.runtime_s is not None:
+        method.runtime_s = form.runtime_s
+    return method
+
+
+@dataclass(frozen=True)
+class CreatedSubmission:
+    submission: Submission
+    quota: QuotaStatus
+
+
+def create_submission(
+    db: Session,
+    tasks: TaskBuffer,
+    settings: Settings,
+    user: User,
+    form: SubmissionCreate,
+    upload: BinaryIO,
+    filename: str,
+    *,
+    now: datetime | None = None,
+    is_baseline: bool = False,
+) -> CreatedSubmission:
+    """Accept an upload: quota under lock, stream to storage, archive checks, row `queued`, task buffered."""
+    now = now or utcnow()
+    try:
+        fmt = TrajectoryFormat(form.format)
+    except ValueError:
+        choices = ", ".join(f.value for f in TrajectoryFormat)
+        raise InvalidSubmission(f"format {form.format!r} is not one of {choices}") from None
+    if not form.method_name.strip():
+        raise InvalidSubmission("method_name must not be blank")
+    track = get_track(db, form.track)
+    repo = SubmissionRepository(db)
+    quota = check_and_reserve(repo, user, track, now)
+    max_bytes, limits = archive_limits(settings, track)
+    safe_name = (filename or "upload").rsplit("/", 1)[-1][:255]
+    try:
+        stored = storage.store_stream(
+            db,
+            upload,
+            kind="upload",
+            filename=safe_name,
+            media_type="application/octet-stream",
+            max_bytes=max_bytes,
+        )
+    except storage.StreamTooLarge:
+        raise UploadTooLarge(f"{safe_name}: larger than the upload limit of {max_bytes} bytes") from None
+    sessions = track_session_names(db, track)
+    files = archive.session_files(storage.decode(stored), safe_name, sessions, limits)
+    method = _method_for(db, user, form)
+    rules: dict[str, Any] = dict(track.spec.get("rules") or {})
+    expiry_days = int(rules.get("anonymous_expiry_days") or settings.anonymous_expiry_days)
+    submission = repo.add(
+        Submission(
+            user_id=user.id,
+            method_id=method.id,
+            track_id=track.id,
+            status=SubmissionStatus.QUEUED.value,
+            format=fmt.value,
+            description=form.description,
+            archive_file_id=stored.id,
+            archive_filename=safe_name,
+            manifest={f.member: f.session for f in files},
+            anonymous=form.anonymous,
+            is_baseline=is_baseline,
+            attempts=0,
+            created_at=now,
+            queued_at=now,
+            last_sent_at=now,
+            expires_at=now + timedelta(days=expiry_days) if form.anonymous else None,
+        )
+    )
+    repo.add_event(
+        RuleEvent(
+            user_id=user.id, track_id=track.id, submission_id=submission.id, kind="accepted", created_at=now
+        )
+    )
+    tasks.score_submission(submission.id)
+    return CreatedSubmission(submission=submission, quota=quota)
+
+
+def quota_for(db: Session, user: User, track_name: str, *, now: datetime | None = None) -> QuotaStatus:
+    return quota_status(SubmissionRepository(db), user, get_track(db, track_name), now or utcnow())
+
+
+# ---- visibility ----------------------------------------------------------------------------------
+
+
+def is_public(submission: Submission, now: datetime) -> bool:
+    expired = submission.expires_at is not None and submission.expires_at <= now
+    return submission.published and not submission.hidden and not expired
+
+
+def can_manage(user: User | None, submission: Submission) -> bool:
+    return user is not None and (user.is_admin or user.id == submission.user_id)
+
+
+def get_visible(
+    db: Session, submission_id: int, user: User | None, *, now: datetime | None = None
+) -> Submission:
+    """The submission if `user` may see it; otherwise the same 404 as for a missing one."""
+    submission = SubmissionRepository(db).get(submission_id)
+    if submission is None or not (can_manage(user, submission) or is_public(submission, now or utcnow())):
+        raise SubmissionNotFound(f"no submission {submission_id}")
+    return submission
+
+
+def get_managed(db: Session, submission_id: int, user: User) -> Submission:
+    submission = SubmissionRepository(db).get_for_update(submission_id)
+    if submission is None or not can_manage(user, submission):
+        raise SubmissionNotFound(f"no submission {submission_id}")
+    return submission
+
+
+def publish(db: Session, submission_id: int, user: User, *, now: datetime | None = None) -> Submission:
+    submission = get_managed(db, submission_id, user)
+    if submission.status != SubmissionStatus.SCORED:
+        raise InvalidTransition(
+            f"submission {submission_id} is {submission.status}; only scored submissions can be published"
+        )
+    if not submission.published:
+        submission.published = True
+        submission.published_at = now or utcnow()
+    return submission
+
+
+def unpublish(db: Session, submission_id: int, user: User) -> Submission:
+    submission = get_managed(db, submission_id, user)
+    submission.published = False
+    return submission
+
+
+def withdraw(db: Session, submission_id: int, user: User, *, now: datetime | None = None) -> Submission:
+    """Take a submission back: `cancelled` while waiting or running (a worker finishing later sees the
+    state and drops its results), `withdrawn` once finished. Withdrawn entries leave the leaderboard."""
+    now = now or utcnow()
+    submission = get_managed(db, submission_id, user)
+    if submission.status in (SubmissionStatus.CANCELLED, SubmissionStatus.WITHDRAWN):
+        return submission
+    active = submission.status in ACTIVE_STATUSES
+    submission.status = (SubmissionStatus.CANCELLED if active else SubmissionStatus.WITHDRAWN).value
+    submission.published = False
+    submission.withdrawn_at = now
+    submission.lease_expires_at = None
+    SubmissionRepository(db).add_event(
+        RuleEvent(
+            user_id=submission.user_id,
+            track_id=submission.track_id,
+            submission_id=submission.id,
+            kind=submission.status,
+            created_at=now,
+        )
+    )
+    return submission
+
+
+def list_mine(db: Session, user: User, *, track: str | None = None) -> Sequence[Submission]:
+    track_id = get_track(db, track).id if track else None
+    return SubmissionRepository(db).of_user(user.id, track_id=track_id)
+
+
+# ---- sweeper -------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    resend: list[int]  # queued again or still queued: send their task again (after commit)
+    failed: list[int]  # gave up after max attempts
+
+
+def requeue_lost(
+    db: Session, now: datetime | None = None, *, settings: Settings | None = None
+) -> SweepResult:
+    """Find work whose message or worker was lost (DESIGN §6); the caller commits, then re-sends.
+
+    - `queued`/`received` whose task was last sent more than `queued_resend_s` ago and that no worker
+      claimed: re-send (its `last_sent_at` is bumped so that the next sweep waits again).
+    - `running` whose lease expired (the worker died or hangs): back to `queued` and re-send; when it
+      was already claimed `max_attempts` times, `failed` with the reason (never counted against
+      the user's quota).
+    Rows are locked with SKIP LOCKED on PostgreSQL, so concurrent sweepers do not double-send.
+    """
+    from app.core.settings import get_settings
+
+    settings = settings or get_settings()
+    now = now or utcnow()
+    repo = SubmissionRepository(db)
+    resend: list[int] = []
+    failed: list[int] = []
+    for submission in repo.stale_queued(now - timedelta(seconds=settings.queued_resend_s)):
+        submission.last_sent_at = now
+        resend.append(submission.id)
+    for submission in repo.expired_leases(now):
+        expired_at = submission.lease_expires_at
+        if submission.attempts >= settings.max_attempts:
+            submission.status = SubmissionStatus.FAILED.value
+            submission.error = (
+                f"scoring did not finish after {submission.attempts} attempts (last worker "
+                f"{submission.worker_id or 'unknown'}, lease expired "
+                f"{expired_at:%Y-%m-%d %H:%M:%S} UTC); the host has been notified in the logs"
+                if expired_at is not None
+                else f"scoring did not finish after {submission.attempts} attempts"
+            )
+            submission.finished_at = now
+            submission.lease_expires_at = None
+            failed.append(submission.id)
+            repo.add_event(
+                RuleEvent(
+                    user_id=submission.user_id,
+                    track_id=submission.track_id,
+                    submission_id=submission.id,
+                    kind="failed",
+                    detail=submission.error,
+                    created_at=now,
+                )
+            )
+            log.error("submission %s failed: %s", submission.id, submission.error)
+            continue
+        submission.status = SubmissionStatus.QUEUED.value
+        submission.worker_id = None
+        submission.lease_expires_at = None
+        submission.queued_at = now
+        submission.last_sent_at = now
+        resend.append(submission.id)
+    db.flush()
+    return SweepResult(resend=resend, failed=failed)
+
+
+# ---- re-scoring ----------------------------------------------------------------------------------
+
+
+def request_rescore(
+    db: Session,
+    tasks: TaskBuffer,
+    *,
+    track: str | None = None,
+    force: bool = False,
+    now: datetime | None = None,
+) -> list[int]:
+    """Queue every scored/rejected/failed submission (of `track`, or all) that has no results for the
+    current ground-truth version and scorer version (`force`: all of them). Old results are kept."""
+    now = now or utcnow()
+    benchmark = current_benchmark(db)
+    bench_repo = BenchmarkRepository(db)
+    version = bench_repo.current_gt_version(benchmark.id)
+    if version is None:
+        raise NoBenchmark("the benchmark has no ground truth loaded")
+    tracks = [get_track(db, track)] if track else list(bench_repo.tracks(benchmark.id))
+    repo = SubmissionRepository(db)
+    statuses = (SubmissionStatus.SCORED, SubmissionStatus.REJECTED, SubmissionStatus.FAILED)
+    queued: list[int] = []
+    for submission in repo.of_track_with_status([t.id for t in tracks], statuses):
+        if not force and repo.aggregate(submission.id, version.id, SCORER_VERSION) is not None:
+            continue
+        submission.status = SubmissionStatus.QUEUED.value
+        submission.error = None
+        submission.attempts = 0
+        submission.worker_id = None
+        submission.lease_expires_at = None
+        submission.queued_at = now
+        submission.last_sent_at = now
+        repo.add_event(
+            RuleEvent(
+                user_id=submission.user_id,
+                track_id=submission.track_id,
+                submission_id=submission.id,
+                kind="rescore",
+                detail=f"gt version {version.number}, scorer {SCORER_VERSION}",
+                created_at=now,
+            )
+        )
+        tasks.score_submission(submission.id)
+        queued.append(submission.id)
+    db.flush()
+    return queued
+
+
+def results_of(db: Session, submission: Submission) -> tuple[Any, list[Any]]:
+    """(current aggregate or the latest one, its session results)."""
+    repo = SubmissionRepository(db)
+    version = BenchmarkRepository(db).current_gt_version(submission.track.benchmark_id)
+    aggregate = repo.aggregate(submission.id, version.id, SCORER_VERSION) if version is not None else None
+    if aggregate is None:
+        aggregate = repo.latest_aggregate(submission.id)
+    if aggregate is None:
+        return None, []
+    rows = repo.session_results(submission.id, aggregate.gt_version_id, aggregate.scorer_version)
+    return aggregate, list(rows)
+
+
+__all__ = [
+    "CreatedSubmission",
+    "SweepResult",
+    "create_submission",
+    "get_track",
+    "get_visible",
+    "list_mine",
+    "publish",
+    "request_rescore",
+    "requeue_lost",
+    "unpublish",
+    "withdraw",
+]

@@ -1,0 +1,171 @@
+"""score_submission: claims, validates every file, scores against the hidden ground truth, stores
+results exactly once per (ground-truth version, scorer version), and never retries a bad file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from app.benchmarks.naming import session_to_filename
+from app.models import AggregateResult, SessionResult, SubmissionStatus
+from app.scoring import SCORER_VERSION
+from app.scoring.evaluation import evaluate_trajectory
+from app.scoring.formats import parse_trajectory
+from app.submissions.scoring import claim_submission, score_submission
+from tests.service_helpers import (
+    TEST_SESSIONS,
+    estimate_text,
+    groundtruth,
+    load_tiny,
+    make_user,
+    submit,
+    trajectory_archive,
+    zip_archive,
+)
+
+
+@pytest.fixture
+def tiny(db: Session, tmp_path: Path) -> Session:
+    load_tiny(db, tmp_path / "bench")
+    return db
+
+
+def _count(db: Session, model: type) -> int:
+    return int(db.scalar(select(func.count()).select_from(model)) or 0)
+
+
+def test_scoring_a_good_submission_stores_session_and_aggregate_results(tiny: Session) -> None:
+    db = tiny
+    sub = submit(db, make_user(db), trajectory_archive())
+    outcome = score_submission(db, sub.id, worker_id="w1")
+    db.commit()
+    assert (outcome.action, outcome.status, outcome.sessions, outcome.failed_sessions) == (
+        "scored",
+        "scored",
+        2,
+        0,
+    )
+    db.refresh(sub)
+    assert sub.status == SubmissionStatus.SCORED and sub.attempts == 1 and sub.lease_expires_at is None
+    rows = db.scalars(select(SessionResult).order_by(SessionResult.id)).all()
+    assert [r.ok for r in rows] == [True, True]
+    # The stored numbers are exactly the scorer's on the same inputs (local == server).
+    expected = evaluate_trajectory(groundtruth(1), parse_trajectory(estimate_text(1), "tum"))
+    assert rows[0].metrics["ate"]["trans"]["rmse"] == expected.ate_trans.rmse
+    aggregate = db.scalars(select(AggregateResult)).one()
+    assert aggregate.complete and aggregate.scorer_version == SCORER_VERSION
+    assert aggregate.rank_value == aggregate.metrics["t_err_pct"]
+    assert aggregate.rank_value is not None and aggregate.rank_value > 0
+
+
+def test_scoring_twice_leaves_one_set_of_results(tiny: Session) -> None:
+    db = tiny
+    sub = submit(db, make_user(db), trajectory_archive())
+    assert score_submission(db, sub.id, worker_id="w1").action == "scored"
+    db.commit()
+    again = score_submission(db, sub.id, worker_id="w2")
+    db.commit()
+    assert again.action == "already-scored"
+    assert (_count(db, SessionResult), _count(db, AggregateResult)) == (2, 1)
+
+
+def test_a_run_that_crashed_after_claiming_is_rerun_by_the_same_worker_without_duplicates(
+    tiny: Session,
+) -> None:
+    db = tiny
+    sub = submit(db, make_user(db), trajectory_archive())
+    assert claim_submission(db, sub.id, worker_id="w1") is None
+    db.commit()
+    assert score_submission(db, sub.id, worker_id="w2").action == "busy"  # live lease of w1
+    db.rollback()
+    assert score_submission(db, sub.id, worker_id="w1").action == "scored"
+    db.commit()
+    assert (_count(db, SessionResult), _count(db, AggregateResult)) == (2, 1)
+
+
+def test_a_bad_file_rejects_the_submission_naming_file_and_line_without_results(tiny: Session) -> None:
+    db = tiny
+    good = estimate_text(1)
+    lines = estimate_text(2).splitlines()
+    lines[4] = "1.0 2.0 nan"
+    content = zip_archive(
+        {session_to_filename(TEST_SESSIONS[0]): good, session_to_filename(TEST_SESSIONS[1]): "\n".join(lines)}
+    )
+    sub = submit(db, make_user(db), content)
+    outcome = score_submission(db, sub.id, worker_id="w1")
+    db.commit()
+    assert outcome.action == "rejected"
+    assert outcome.error is not None and outcome.error.startswith(
+        f"{session_to_filename(TEST_SESSIONS[1])}:5"
+    )
+    db.refresh(sub)
+    assert sub.status == SubmissionStatus.REJECTED and sub.error == outcome.error
+    assert (_count(db, SessionResult), _count(db, AggregateResult)) == (0, 0)
+    assert score_submission(db, sub.id, worker_id="w1").action == "skipped"  # never retried
+
+
+def test_a_session_that_cannot_be_matched_makes_the_entry_incomplete_not_rejected(tiny: Session) -> None:
+    db = tiny
+    shifted = "\n".join(
+        f"{float(parts[0]) + 1000.0!r} {' '.join(parts[1:])}"
+        for parts in (line.split() for line in estimate_text(2).splitlines())
+    )
+    content = zip_archive(
+        {
+            session_to_filename(TEST_SESSIONS[0]): estimate_text(1),
+            session_to_filename(TEST_SESSIONS[1]): shifted,
+        }
+    )
+    sub = submit(db, make_user(db), content)
+    outcome = score_submission(db, sub.id, worker_id="w1")
+    db.commit()
+    assert (outcome.action, outcome.failed_sessions) == ("scored", 1)
+    aggregate = db.scalars(select(AggregateResult)).one()
+    assert not aggregate.complete and aggregate.n_failed == 1
+    assert sub.error is not None and session_to_filename(TEST_SESSIONS[1]) in sub.error
+
+
+def test_new_ground_truth_version_rescoring_keeps_the_old_results(tiny: Session, tmp_path: Path) -> None:
+    from app.core.queue import TaskBuffer
+    from app.submissions.service import request_rescore
+
+    db = tiny
+    sub = submit(db, make_user(db), trajectory_archive())
+    score_submission(db, sub.id, worker_id="w1")
+    db.commit()
+    load_tiny(db, tmp_path / "bench2", gt_phase=0.02)
+    tasks = TaskBuffer()
+    assert request_rescore(db, tasks) == [sub.id]
+    db.commit()
+    assert tasks.pending == [("scoring.score_submission", [sub.id])]
+    assert score_submission(db, sub.id, worker_id="w1").action == "scored"
+    db.commit()
+    aggregates = db.scalars(select(AggregateResult).order_by(AggregateResult.id)).all()
+    assert len(aggregates) == 2 and aggregates[0].gt_version_id != aggregates[1].gt_version_id
+    assert aggregates[0].metrics["ate_rmse_m"] != aggregates[1].metrics["ate_rmse_m"]
+    assert _count(db, SessionResult) == 4
+    assert request_rescore(db, TaskBuffer()) == []  # everything is current now
+
+
+def test_place_recognition_submission_is_scored_with_paper_and_strict_figures(tiny: Session) -> None:
+    db = tiny
+    # Localizations: ground-truth poses every 2 s (in the map frame = world frame here).
+    content = zip_archive(
+        {
+            session_to_filename(name): "\n".join(estimate_text(i + 1, scale=1.0).splitlines()[::20])
+            for i, name in enumerate(TEST_SESSIONS)
+        }
+    )
+    sub = submit(db, make_user(db), content, track="place-recognition")
+    outcome = score_submission(db, sub.id, worker_id="w1")
+    db.commit()
+    assert outcome.action == "scored", outcome.error
+    aggregate = db.scalars(select(AggregateResult)).one()
+    assert aggregate.complete
+    assert aggregate.metrics["n_p"] == 20
+    assert aggregate.metrics["n_fp"] == 0.0
+    assert aggregate.rank_value == pytest.approx(20 / aggregate.metrics["length_m"], rel=1e-12)
+    assert aggregate.metrics["strict_n_fp"] == 0.0
