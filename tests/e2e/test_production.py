@@ -13,6 +13,7 @@ from typing import Any
 import httpx
 import pytest
 from sqlalchemy import func, select
+from sqlalchemy.orm import Session
 
 from app.core.db import Database
 from app.models import AggregateResult, SessionResult, Submission
@@ -27,6 +28,11 @@ N_SUBMISSIONS = 20
 def _scale(index: int) -> float:
     """Submission i over-estimates every distance by (i+1) ‰: a larger i drifts more."""
     return 1.0 + 0.001 * (index + 1)
+
+
+def _count_by_submission(db: Session, model: type[AggregateResult] | type[SessionResult]) -> dict[int, int]:
+    query = select(model.submission_id, func.count()).group_by(model.submission_id)
+    return {int(k): int(v) for k, v in db.execute(query).all()}
 
 
 def test_twenty_concurrent_submissions_are_each_scored_once_by_two_workers(
@@ -77,23 +83,10 @@ def test_twenty_concurrent_submissions_are_each_scored_once_by_two_workers(
         try:
             with database.session() as db:
                 rows = db.execute(select(Submission.id, Submission.attempts, Submission.worker_id)).all()
-                aggregates = dict(
-                    db.execute(
-                        select(AggregateResult.submission_id, func.count()).group_by(
-                            AggregateResult.submission_id
-                        )
-                    ).all()
-                )
-                per_session = dict(
-                    db.execute(
-                        select(SessionResult.submission_id, func.count()).group_by(
-                            SessionResult.submission_id
-                        )
-                    ).all()
-                )
-                rank_values = dict(
-                    db.execute(select(AggregateResult.submission_id, AggregateResult.rank_value)).all()
-                )
+                aggregates = _count_by_submission(db, AggregateResult)
+                per_session = _count_by_submission(db, SessionResult)
+                rank_query = select(AggregateResult.submission_id, AggregateResult.rank_value)
+                rank_values = {int(k): v for k, v in db.execute(rank_query).all()}
         finally:
             database.dispose()
         assert sorted(r.id for r in rows) == sorted(ids)
