@@ -1,8 +1,10 @@
 """The Celery tasks: thin wrappers that open a session scope and call `app.submissions`.
 
-`scoring.score_submission(submission_id)` re-reads the submission and acts on its state
-(`app.submissions.scoring.score_submission` claims it, validates every file, scores, stores); a bad
-file ends as `rejected` inside that call and is never retried. Only named transient infrastructure
+`scoring.score_submission(submission_id)` re-reads the submission and acts on its state: it claims
+it in a first, committed transaction (`app.submissions.scoring.claim_submission`: `running`, lease,
+`attempts + 1`), then validates every file, scores and stores in a second one
+(`app.submissions.scoring.score_submission`); a bad file ends as `rejected` inside that call and is
+never retried. Only named transient infrastructure
 faults (a dropped or refused database connection, a locked SQLite file, a broker connection error)
 are retried, with exponential backoff and jitter; anything else is a bug or a deterministic failure:
 it is logged and left to the sweeper, which re-queues the submission when its lease expires and marks
@@ -23,8 +25,13 @@ import kombu.exceptions
 import redis.exceptions
 import sqlalchemy.exc
 from celery import Celery, Task
+from sqlalchemy.orm import Session
 
+from app.core.db import lock_for_write
 from app.core.settings import Settings
+from app.models import SubmissionStatus
+from app.submissions.repository import SubmissionRepository
+from app.submissions.scoring import claim_submission, score_submission
 from worker.runtime import process_database
 
 logger = logging.getLogger(__name__)
@@ -64,25 +71,51 @@ def retry_countdown_s(retries: int, rng: random.Random | None = None) -> float:
     return uniform(0.5, 1.0) * min(RETRY_CAP_S, RETRY_BASE_S * 2.0**retries)
 
 
-def worker_identity(hostname: str | None) -> str:
-    """`<celery node name>/<pid>`: names the process holding a lease, in the submission row."""
-    return f"{hostname or socket.gethostname()}/{os.getpid()}"
+def worker_identity(hostname: str | None, task_id: str | None) -> str:
+    """`<celery node>/<pid>/<task id>`: who holds a submission's lease, stored in its row.
+
+    The task id ends the string because a retry of the same task (same id, maybe another process
+    or host) must be able to take over its own lease instead of waiting for it to expire."""
+    return f"{hostname or socket.gethostname()}/{os.getpid()}/{task_id or 'direct'}"
+
+
+def take_over_own_lease(db: Session, submission_id: int, identity: str) -> bool:
+    """If the submission is `running` under an earlier delivery of this same task (a transient-fault
+    retry), hand its lease to `identity`; True when it did. Call inside the claim transaction."""
+    task_id = identity.rsplit("/", 1)[-1]
+    submission = SubmissionRepository(db).get_for_update(submission_id)
+    if submission is None or submission.status != SubmissionStatus.RUNNING or not submission.worker_id:
+        return False
+    if submission.worker_id == identity or submission.worker_id.rsplit("/", 1)[-1] != task_id:
+        return False
+    submission.worker_id = identity
+    db.flush()
+    return True
 
 
 def run_score_submission(settings: Settings, submission_id: int, *, worker_id: str) -> dict[str, Any]:
-    """One scoring attempt in its own unit of work (commits on success, rolls back on any error)."""
-    from app.submissions.scoring import score_submission
+    """One scoring attempt: claim, committed on its own, then score and store in a second transaction.
 
+    Committing the claim first makes the lease (and `attempts`) visible at once: if this process is
+    killed mid-task, the sweeper finds the expired lease, re-queues the submission and, after
+    `MAX_ATTEMPTS` claims, fails it, so a submission that kills its workers cannot loop forever.
+    """
     database = process_database.get(settings)
     with database.session() as db:
-        outcome = score_submission(db, submission_id, worker_id=worker_id)
+        lock_for_write(db)  # SQLite: take the write lock first (no lock upgrade); no-op on PostgreSQL
+        take_over_own_lease(db, submission_id, worker_id)
+        not_claimed = claim_submission(db, submission_id, worker_id=worker_id, settings=settings)
+    if not_claimed is not None:
+        return _outcome_summary(not_claimed)
+    with database.session() as db:
+        outcome = score_submission(db, submission_id, worker_id=worker_id, settings=settings)
     return _outcome_summary(outcome)
 
 
 def _outcome_summary(outcome: Any) -> dict[str, Any]:
     """JSON-safe summary of a ScoreOutcome for the worker log (results are in the database)."""
     summary: dict[str, Any] = {}
-    for field in ("submission_id", "status", "action", "error"):
+    for field in ("submission_id", "status", "action", "error", "sessions", "failed_sessions"):
         value = getattr(outcome, field, None)
         if value is not None:
             summary[field] = str(value) if not isinstance(value, int | float | bool) else value
@@ -105,8 +138,8 @@ def register_tasks(celery: Celery) -> None:
         return settings
 
     @celery.task(name=SCORE_TASK, bind=True, shared=False, acks_late=True, max_retries=MAX_TRANSIENT_RETRIES)
-    def score_submission(self: Task, submission_id: int) -> dict[str, Any]:
-        worker_id = worker_identity(self.request.hostname)
+    def score_submission_task(self: Task, submission_id: int) -> dict[str, Any]:
+        worker_id = worker_identity(self.request.hostname, self.request.id)
         try:
             summary = run_score_submission(settings_of(self), int(submission_id), worker_id=worker_id)
         except Exception as exc:
