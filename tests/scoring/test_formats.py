@@ -1,0 +1,340 @@
+"""Trajectory readers and writers (DESIGN.md §4.1): exact timestamps, every validation error with
+file and line, the vectorised path agreeing with the line-by-line path, and round trips."""
+
+from __future__ import annotations
+
+import contextlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from app.scoring import formats
+from app.scoring.errors import InvalidTrajectoryFile
+from app.scoring.formats import (
+    format_timestamps,
+    format_trajectory,
+    parse_timestamps,
+    parse_trajectory,
+    read_timestamps,
+    read_trajectory,
+    write_trajectory,
+)
+from tests.scoring.trajgen import estimate_of, ground_truth
+
+IDENTITY_TUM = "0 0 0 1"
+
+
+def tum(*rows: str) -> str:
+    return "".join(row + "\n" for row in rows)
+
+
+def error_of(text: str | bytes, fmt: str = "tum", **kw: object) -> InvalidTrajectoryFile:
+    with pytest.raises(InvalidTrajectoryFile) as info:
+        parse_trajectory(text, fmt, source="run.txt", **kw)  # type: ignore[arg-type]
+    return info.value
+
+
+# --- exact timestamps -----------------------------------------------------------------------
+
+
+def test_tum_timestamps_are_exact_nanoseconds_beyond_float_precision() -> None:
+    traj = parse_trajectory(
+        tum(f"1403636579.763555527 1 2 3 {IDENTITY_TUM}", f"1403636579.763555528 1 2 3 {IDENTITY_TUM}")
+    )
+    assert traj.t_ns.tolist() == [1403636579763555527, 1403636579763555528]
+    assert traj.t_ns.dtype == np.int64
+
+
+def test_short_fractions_are_padded_and_integers_accepted() -> None:
+    rows = (f"5 0 0 0 {IDENTITY_TUM}", f"5.000001 0 0 0 {IDENTITY_TUM}", f"5.1 0 0 0 {IDENTITY_TUM}")
+    traj = parse_trajectory(tum(*rows))
+    assert traj.t_ns.tolist() == [5_000_000_000, 5_000_001_000, 5_100_000_000]
+
+
+def test_more_than_nine_decimals_round_half_even_to_the_nanosecond() -> None:
+    traj = parse_trajectory(tum(f"1.0000000005 0 0 0 {IDENTITY_TUM}", f"1.0000000015 0 0 0 {IDENTITY_TUM}"))
+    assert traj.t_ns.tolist() == [1_000_000_000, 1_000_000_002]
+
+
+def test_exponent_timestamps_are_exact() -> None:
+    traj = parse_trajectory(tum(f"1.5e-1 0 0 0 {IDENTITY_TUM}", f"2E0 0 0 0 {IDENTITY_TUM}"))
+    assert traj.t_ns.tolist() == [150_000_000, 2_000_000_000]
+
+
+def test_euroc_drive_timestamps_are_exact() -> None:
+    euroc = parse_trajectory(
+        "#timestamp,p,q\n1403636579763555527,1,2,3,1,0,0,0\n1403636579813555527,1,2,3,1,0,0,0\n", "euroc"
+    )
+    assert euroc.t_ns.tolist() == [1403636579763555527, 1403636579813555527]
+    drive = parse_trajectory("1403636579763555.527 1 2 3 1 0 0 0\n1403636579813555 1 2 3 1 0 0 0\n", "drive")
+    assert drive.t_ns.tolist() == [1403636579763555527, 1403636579813555000]
+
+
+def test_quaternion_orders_per_format() -> None:
+    # 90 degrees about z: TUM writes x y z w, EuRoC and DRIVE write w x y z.
+    s = 0.7071067811865476
+    tum_traj = parse_trajectory(f"1 0 0 0 0 0 {s} {s}\n")
+    euroc_traj = parse_trajectory(f"1000,0,0,0,{s},0,0,{s}\n", "euroc")
+    drive_traj = parse_trajectory(f"1000 0 0 0 {s} 0 0 {s}\n", "drive")
+    for traj in (tum_traj, euroc_traj, drive_traj):
+        np.testing.assert_allclose(traj.quat_xyzw, [[0, 0, s, s]], atol=1e-15)
+
+
+def test_euroc_ground_truth_with_extra_columns_and_header() -> None:
+    header = "#timestamp, p_RS_R_x [m], p_RS_R_y [m], p_RS_R_z [m], q_RS_w [], q_RS_x [], ...\n"
+    row = (
+        "{t},4.688,-1.786,0.783,0.534,-0.153,-0.827,-0.082,"
+        "-0.027,0.033,-0.800,-0.003,0.021,0.078,-0.025,0.136,0.075\n"
+    )
+    traj = parse_trajectory(
+        header + row.format(t=1403636580838555648) + row.format(t=1403636580843555328), "euroc"
+    )
+    assert len(traj) == 2
+    np.testing.assert_allclose(traj.positions[0], [4.688, -1.786, 0.783])
+
+
+def test_euroc_header_without_hash_is_skipped() -> None:
+    traj = parse_trajectory(
+        "timestamp,x,y,z,qw,qx,qy,qz\n1000,0,0,0,1,0,0,0\n2000000,0,0,0,1,0,0,0\n", "euroc"
+    )
+    assert traj.t_ns.tolist() == [1000, 2000000]
+
+
+def test_comments_blank_lines_crlf_and_tabs() -> None:
+    text = f"# header\r\n\r\n1\t0 0 0 {IDENTITY_TUM}  # trailing\r\n   \r\n2 0 0 0\t0 0 0 1\r\n"
+    traj = parse_trajectory(text)
+    assert traj.t_ns.tolist() == [1_000_000_000, 2_000_000_000]
+
+
+def test_quaternion_within_tolerance_is_renormalised() -> None:
+    traj = parse_trajectory(tum("1 0 0 0 0 0 0 1.0009"))
+    assert np.linalg.norm(traj.quat_xyzw[0]) == pytest.approx(1.0, abs=1e-15)
+
+
+# --- errors name file, line and problem --------------------------------------------------------
+
+ERROR_CASES = [
+    ("", None, "empty file"),
+    ("# only a comment\n\n", None, "empty file"),
+    (tum(f"1 0 0 0 {IDENTITY_TUM}", "2 0 0 0 0 0 1"), 2, "expected 8 columns, found 7"),
+    (tum(f"1 0 0 0 {IDENTITY_TUM}", f"2 0 0 0 {IDENTITY_TUM} 9"), 2, "expected 8 columns, found 9"),
+    (tum(f"1 0 0 0 {IDENTITY_TUM}", "2 0 0 zero 0 0 0 1"), 2, "column 4: 'zero' is not a number"),
+    (tum(f"1 0 0 0 {IDENTITY_TUM}", "x 0 0 0 0 0 0 1"), 2, "not a finite decimal number"),
+    (tum(f"1 0 0 0 {IDENTITY_TUM}", "2 0 nan 0 0 0 0 1"), 2, "NaN or infinite"),
+    (tum(f"1 0 0 0 {IDENTITY_TUM}", "2 0 0 inf 0 0 0 1"), 2, "NaN or infinite"),
+    (tum(f"1 0 0 0 {IDENTITY_TUM}", "2 0 0 0 0 0 0 0"), 2, "zero quaternion"),
+    (
+        tum(f"1 0 0 0 {IDENTITY_TUM}", "2 0 0 0 0 0 0 1.002"),
+        2,
+        "quaternion norm 1.002 is not within 0.001 of 1",
+    ),
+    (tum(f"1 0 0 0 {IDENTITY_TUM}", f"1 0 0 0 {IDENTITY_TUM}"), 2, "duplicate timestamp"),
+    (
+        tum(f"2 0 0 0 {IDENTITY_TUM}", f"3 0 0 0 {IDENTITY_TUM}", f"2.5 0 0 0 {IDENTITY_TUM}"),
+        3,
+        "decreasing timestamp",
+    ),
+    (tum(f"1403636579763555527 0 0 0 {IDENTITY_TUM}"), 1, "too large for seconds"),
+    (
+        tum(f"1000000 0 0 0 {IDENTITY_TUM}", f"1100000 0 0 0 {IDENTITY_TUM}"),
+        2,
+        "look like microseconds or nanoseconds",
+    ),
+]
+
+
+@pytest.mark.parametrize(("text", "line", "problem"), ERROR_CASES)
+def test_tum_errors_name_file_line_and_problem(text: str, line: int | None, problem: str) -> None:
+    err = error_of(text)
+    assert err.path == "run.txt"
+    assert err.line == line
+    assert problem in err.problem
+    assert str(err).startswith(f"run.txt:{line}: " if line else "run.txt: ")
+
+
+def test_line_numbers_count_comments_and_blank_lines() -> None:
+    err = error_of(f"# header\n\n1 0 0 0 {IDENTITY_TUM}\n# note\n2 0 0 0 0 0 0 0\n")
+    assert err.line == 5 and "zero quaternion" in err.problem
+
+
+def test_euroc_seconds_are_rejected() -> None:
+    err = error_of("1403636579.1,0,0,0,1,0,0,0\n1403636579.2,0,0,0,1,0,0,0\n", "euroc")
+    assert err.line == 1 and "looks like seconds" in err.problem
+    err = error_of("1403636579,0,0,0,1,0,0,0\n1403636580,0,0,0,1,0,0,0\n", "euroc")
+    assert "look like seconds" in err.problem
+
+
+def test_drive_seconds_are_rejected() -> None:
+    err = error_of("1403636579.10 0 0 0 1 0 0 0\n1403636579.20 0 0 0 1 0 0 0\n", "drive")
+    assert "look like seconds" in err.problem and "microseconds" in err.problem
+
+
+def test_euroc_column_count_error_names_the_line() -> None:
+    err = error_of("#h\n1000,0,0,0,1,0,0,0\n2000000,0,0,0,1,0,0\n", "euroc")
+    assert err.line == 3 and "found 7" in err.problem
+
+
+def test_bytes_that_are_not_utf8_name_the_line() -> None:
+    err = error_of(b"1 0 0 0 0 0 0 1\n2 0 0 0 0 0 0 \xff\n")
+    assert err.line == 2 and "UTF-8" in err.problem
+
+
+def test_nul_bytes_are_rejected() -> None:
+    assert "binary" in error_of("1 0 0 0 0 0 0 1\x00\n").problem
+
+
+def test_unknown_format_is_an_invalid_file_error() -> None:
+    with pytest.raises(InvalidTrajectoryFile, match="unknown trajectory format"):
+        parse_trajectory("", "bag")
+
+
+def test_missing_file_names_the_path(tmp_path: Path) -> None:
+    with pytest.raises(InvalidTrajectoryFile, match=r"missing\.txt: cannot read"):
+        read_trajectory(tmp_path / "missing.txt")
+
+
+# --- KITTI and timestamps files -------------------------------------------------------------
+
+
+def test_kitti_needs_times_and_uses_them_row_by_row() -> None:
+    row = "1 0 0 1.5 0 1 0 2.5 0 0 1 3.5\n"
+    with pytest.raises(InvalidTrajectoryFile, match="KITTI files carry no timestamps"):
+        parse_trajectory(row * 2, "kitti")
+    times = np.array([10, 20, 30], dtype=np.int64)
+    traj = parse_trajectory(row + row.replace("1.5", "2.5"), "kitti", times_ns=times)
+    assert traj.t_ns.tolist() == [10, 20]
+    np.testing.assert_allclose(traj.positions, [[1.5, 2.5, 3.5], [2.5, 2.5, 3.5]])
+    np.testing.assert_allclose(traj.quat_xyzw, [[0, 0, 0, 1]] * 2)
+    err = error_of(row * 4, "kitti", times_ns=times)
+    assert err.line == 4 and "only 3 timestamps" in err.problem
+
+
+def test_kitti_rejects_non_rotations() -> None:
+    times = np.array([1, 2], dtype=np.int64)
+    err = error_of("1 0 0 0 0 1 0 0 0 0 1 0\n2 0 0 0 0 1 0 0 0 0 1 0\n", "kitti", times_ns=times)
+    assert err.line == 2 and "not orthonormal" in err.problem
+    err = error_of("1 0 0 0 0 1 0 0 0 0 -1 0\n", "kitti", times_ns=times)
+    assert err.line == 1 and "reflection" in err.problem
+
+
+def test_timestamps_files_seconds_scientific_and_nanoseconds() -> None:
+    assert parse_timestamps("0.000000e+00\n1.036630e-01\n2.073350e-01\n").tolist() == [
+        0,
+        103663000,
+        207335000,
+    ]
+    assert parse_timestamps("1403636579763555527\n1403636579813555527\n").tolist() == [
+        1403636579763555527,
+        1403636579813555527,
+    ]
+    assert parse_timestamps("0\n1\n2\n").tolist() == [0, 1_000_000_000, 2_000_000_000]
+    assert parse_timestamps("0\n100000000\n200000000\n").tolist() == [0, 100000000, 200000000]
+    with pytest.raises(InvalidTrajectoryFile, match=r"times.txt:3: duplicate"):
+        parse_timestamps("1.0\n2.0\n2.0\n", source="times.txt")
+    with pytest.raises(InvalidTrajectoryFile, match=r"times.txt:2: expected 1 timestamp"):
+        parse_timestamps("1.0\n2.0 3.0\n", source="times.txt")
+    with pytest.raises(InvalidTrajectoryFile, match="empty file"):
+        parse_timestamps("\n", source="times.txt")
+
+
+def test_timestamps_round_trip(tmp_path: Path) -> None:
+    t = np.array([1403636579763555527, 1403636579863555528], dtype=np.int64)
+    (tmp_path / "s.txt").write_text(format_timestamps(t, "s"))
+    (tmp_path / "ns.txt").write_text(format_timestamps(t, "ns"))
+    assert read_timestamps(tmp_path / "s.txt").tolist() == t.tolist()
+    assert read_timestamps(tmp_path / "ns.txt").tolist() == t.tolist()
+
+
+# --- round trips and the two parsing paths ----------------------------------------------------
+
+
+@pytest.mark.parametrize("fmt", ["tum", "euroc", "drive", "kitti"])
+def test_write_then_read_is_exact(fmt: str, tmp_path: Path) -> None:
+    traj = estimate_of(ground_truth(300, seed=5), seed=6)
+    path = tmp_path / "t.txt"
+    write_trajectory(path, traj, fmt)
+    back = read_trajectory(path, fmt, times_ns=traj.t_ns)
+    assert back.t_ns.tolist() == traj.t_ns.tolist()
+    if fmt == "kitti":  # through a rotation matrix: equal to rounding
+        np.testing.assert_allclose(back.positions, traj.positions, rtol=0, atol=0)
+        dots = np.abs(np.einsum("ij,ij->i", back.quat_xyzw, traj.quat_xyzw))
+        np.testing.assert_allclose(dots, 1.0, atol=1e-12)
+    else:  # repr floats: bit-exact, and renormalising a unit quaternion changes at most an ulp
+        np.testing.assert_array_equal(back.positions, traj.positions)
+        np.testing.assert_allclose(back.quat_xyzw, traj.quat_xyzw, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("fmt", ["tum", "euroc", "drive"])
+def test_fast_and_line_by_line_paths_agree(fmt: str) -> None:
+    traj = estimate_of(ground_truth(200, seed=7), seed=8)
+    text = "# comment\n" + format_trajectory(traj, fmt)
+    layout = formats._LAYOUTS[formats.TrajectoryFormat(fmt)]
+    fast = formats._fast_table(text, layout)
+    slow = formats._slow_table(text, layout)
+    assert fast.time_tokens == slow.time_tokens
+    np.testing.assert_array_equal(fast.values[:, 1:], slow.values[:, 1:])
+
+
+def test_fast_path_declines_mixed_column_counts_that_sum_right() -> None:
+    # 7 + 9 numbers = 2 * 8: the regex count catches it, and the line parser names the line.
+    err = error_of(tum("1 0 0 0 0 0 1", f"2 0 0 0 {IDENTITY_TUM} 5"))
+    assert err.line == 1 and "found 7" in err.problem
+
+
+# --- fuzz: nothing but InvalidTrajectoryFile ----------------------------------------------------
+
+TOKENS = st.sampled_from(
+    [
+        "0",
+        "1",
+        "-1",
+        "1.5",
+        "1e3",
+        "nan",
+        "inf",
+        "x",
+        "#",
+        ",",
+        " ",
+        "\t",
+        "\n",
+        "\r",
+        ".",
+        "-",
+        "1.2.3",
+        "1e400",
+        "0.999",
+        "99999999999999999999",
+        "\x00",
+        "é",
+    ]
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(TOKENS, max_size=60).map("".join), st.sampled_from(["tum", "euroc", "drive", "kitti"]))
+def test_parsers_raise_only_invalid_trajectory_file_on_token_soup(text: str, fmt: str) -> None:
+    times = np.arange(100, dtype=np.int64)
+    with contextlib.suppress(InvalidTrajectoryFile):
+        parse_trajectory(text, fmt, times_ns=times)
+    with contextlib.suppress(InvalidTrajectoryFile):
+        parse_timestamps(text)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.binary(max_size=200), st.sampled_from(["tum", "euroc", "drive", "kitti"]))
+def test_parsers_raise_only_invalid_trajectory_file_on_bytes(data: bytes, fmt: str) -> None:
+    with contextlib.suppress(InvalidTrajectoryFile):
+        parse_trajectory(data, fmt, times_ns=np.arange(100, dtype=np.int64))
+    with contextlib.suppress(InvalidTrajectoryFile):
+        parse_timestamps(data)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.text(max_size=300))
+def test_parsers_raise_only_invalid_trajectory_file_on_text(text: str) -> None:
+    with contextlib.suppress(InvalidTrajectoryFile):
+        parse_trajectory(text)
