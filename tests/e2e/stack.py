@@ -19,6 +19,11 @@ from app.benchmarks.folder import read_benchmark
 from app.benchmarks.service import load_benchmark
 from app.core import migrations
 from app.core.db import Database
+from app.core.queue import TaskBuffer, TaskQueue
+from app.core.settings import Settings
+from app.models import Submission
+from app.submissions import service as submissions
+from app.submissions.schemas import SubmissionCreate
 from tests.e2e.procs import Proc, drivebench, free_port, wait_for, worker_argv, worker_ready
 from tests.service_helpers import write_tiny_benchmark
 
@@ -135,3 +140,68 @@ def wait_terminal(url: str, token: str, ids: list[int], *, timeout_s: float) -> 
 
     wait_for(all_done, timeout_s=timeout_s, what=f"{len(ids)} submissions to finish", poll_s=0.5)
     return final
+
+
+def settings_for(database_url: str, broker_url: str, data_dir: Path, **overrides: Any) -> Settings:
+    return Settings(database_url=database_url, broker_url=broker_url, data_dir=data_dir, **overrides)
+
+
+def create_submission(
+    settings: Settings,
+    archive: bytes,
+    *,
+    track: str = "odometry",
+    method: str = "method",
+    user: str = "alice",
+    send: bool = True,
+) -> int:
+    """A submission created by the same service call as the API's, committed; its task is published
+    after the commit (`send=True`) or dropped, as if the message had been lost (`send=False`)."""
+    import io
+
+    database = Database(settings.database_url)
+    tasks = TaskBuffer()
+    try:
+        with database.session() as db:
+            owner = accounts.get_user_by_name(db, user)
+            created = submissions.create_submission(
+                db,
+                tasks,
+                settings,
+                owner,
+                SubmissionCreate(track=track, method_name=method),
+                io.BytesIO(archive),
+                "run.zip",
+            )
+            submission_id = int(created.submission.id)
+    finally:
+        database.dispose()
+    if send:
+        queue = TaskQueue(settings.broker_url)
+        try:
+            assert tasks.flush(queue) == 1
+        finally:
+            queue.close()
+    else:
+        tasks.discard()
+    return submission_id
+
+
+def submission_row(database_url: str, submission_id: int) -> Submission:
+    database = Database(database_url)
+    try:
+        with database.session() as db:
+            row = db.get(Submission, submission_id)
+            assert row is not None
+            db.expunge(row)
+            return row
+    finally:
+        database.dispose()
+
+
+def wait_status(database_url: str, submission_id: int, statuses: set[str], *, timeout_s: float) -> Submission:
+    def reached() -> Submission | None:
+        row = submission_row(database_url, submission_id)
+        return row if row.status in statuses else None
+
+    return wait_for(reached, timeout_s=timeout_s, what=f"submission {submission_id} to be {sorted(statuses)}")
