@@ -139,18 +139,28 @@ class BenchmarkFolder:
 
     # ---- deep check ------------------------------------------------------------------------------
 
-    def validate(self) -> None:
-        """Parse every file; check odometry / ground truth are stamped exactly at image times."""
+    def validate(self, *, at_image_times: bool = False) -> None:
+        """Parse every file; check trajectories overlap the image stream in time.
+
+        With `at_image_times` (true of generated benchmarks) every odometry and ground-truth pose
+        must be stamped exactly at an image time; imported lidar references need not be.
+        """
         for session in self.spec.sessions:
             self.calibration(session.name)
             stamps = self.image_timestamps(session.name)
             files = self.files(session.name)
             if stamps.shape[0] < 2:
                 raise InvalidBenchmarkFile(str(files.image_timestamps), "fewer than 2 image timestamps")
-            odometry = self.odometry(session.name)
-            _check_at_image_times(files.odometry, odometry, stamps)
+            checks = [(files.odometry, self.odometry(session.name))]
             if files.groundtruth is not None:
-                _check_at_image_times(files.groundtruth, self.groundtruth(session.name), stamps)
+                checks.append((files.groundtruth, self.groundtruth(session.name)))
+            for path, traj in checks:
+                if at_image_times:
+                    _check_at_image_times(path, traj, stamps)
+                elif traj.t_ns[-1] < stamps[0] or traj.t_ns[0] > stamps[-1]:
+                    raise InvalidBenchmarkFile(
+                        str(path), "its time range does not overlap the image timestamps (wrong unit?)"
+                    )
 
 
 def _check_at_image_times(path: Path, traj: Trajectory, stamps: IntArray) -> None:

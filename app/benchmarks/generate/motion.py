@@ -102,6 +102,16 @@ def _segments(waypoints: FloatArray, rng: np.random.Generator) -> tuple[_Segment
     dist[1::2] = np.where(arc, radius * np.abs(turns), 0.0)
     ang[1::2] = turns
     turning[1::2] = True
+    segs = _timed(cv, cw, dist, ang, turning)
+    nonzero = segs.duration > 0.0
+    segs = _Segments(*(getattr(segs, f)[nonzero] for f in _Segments.__dataclass_fields__))
+    return segs, float(headings[0])
+
+
+def _timed(
+    cv: FloatArray, cw: FloatArray, dist: FloatArray, ang: FloatArray, turning: NDArray[np.bool_]
+) -> _Segments:
+    """Durations and ramps of trapezoidal profiles: cruise for amount / rate, ramps at the accel."""
     # The cruise rate of a segment is v for straights/arcs, |ω| for turns in place.
     rate = np.where(cv > 0.0, cv, np.abs(cw))
     amount = np.where(cv > 0.0, dist, np.abs(ang))
@@ -109,11 +119,9 @@ def _segments(waypoints: FloatArray, rng: np.random.Generator) -> tuple[_Segment
     with np.errstate(divide="ignore", invalid="ignore"):
         cruise_time = np.where(rate > 0.0, amount / rate, 0.0)
     ramp = np.minimum(rate / accel, cruise_time)
-    duration = np.where(amount > 1e-9, cruise_time + ramp, 0.0)
-    segs = _Segments(cv, cw, dist, ang, duration, ramp, turning)
-    nonzero = duration > 0.0
-    segs = _Segments(*(getattr(segs, f)[nonzero] for f in _Segments.__dataclass_fields__))
-    return segs, float(headings[0])
+    # At least a few samples per segment, so that none is lost between two sample midpoints.
+    duration = np.where(amount > 1e-9, np.maximum(cruise_time + ramp, 5.0 * DT_S), 0.0)
+    return _Segments(cv, cw, dist, ang, duration, ramp, turning)
 
 
 def _with_stops(segs: _Segments, stop_total_s: float, rng: np.random.Generator) -> _Segments:
@@ -151,16 +159,11 @@ def simulate_motion(waypoints: FloatArray, duration_s: float | None, rng: np.ran
     if duration_s is not None and duration_s < moving * 1.02:
         # Too little time for this route at the drawn speeds: drive faster (delivery robots
         # top out around 1.3 m/s), keep a few seconds of rest.
-        factor = min(moving / max(duration_s - 5.0, 1.0), 1.3)
-        segs = _Segments(
-            segs.cruise_v * factor,
-            segs.cruise_w * np.where(segs.cruise_v > 0, factor, 1.0),
-            segs.distance,
-            segs.angle,
-            np.where(segs.cruise_v > 0, (segs.duration - segs.ramp) / factor + segs.ramp, segs.duration),
-            segs.ramp,
-            segs.turning,
-        )
+        factor = moving / max(duration_s - 5.0, 1.0)
+        linear = segs.cruise_v > 0.0
+        cruise = np.minimum(segs.cruise_v * factor, 1.3)
+        gain = np.where(linear, cruise / np.where(linear, segs.cruise_v, 1.0), 1.0)
+        segs = _timed(cruise, segs.cruise_w * gain, segs.distance, segs.angle, segs.turning)
         moving = float(segs.duration.sum())
     stop_total = (duration_s - moving) if duration_s is not None else 0.25 * moving
     segs = _with_stops(segs, max(stop_total, 2.5), rng)

@@ -15,7 +15,7 @@ lifts them to 3-D (z = 0, no roll/pitch) and moves them to the camera with T_VC:
 
 Ground truth `T_WL_C` is the true camera pose in the session's lidar map frame W_L with lidar-SLAM
 like errors: white plus slowly correlated position noise (≈5 cm total in the plane, 0.5 cm in z)
-and heading noise (≈0.35°), tiny roll/pitch noise.
+and heading noise (σ ≈ 0.22°, under 1°), tiny roll/pitch noise.
 """
 
 from __future__ import annotations
@@ -155,7 +155,7 @@ def lidar_groundtruth(T_WC_true: FloatArray, rate_hz: float, rng: np.random.Gene
     tau = 5.0 * rate_hz  # 5 s correlation time
     dxy = rng.normal(0.0, 0.02, (n, 2)) + _ar1(rng, n, 0.03, tau, 2)
     dz = rng.normal(0.0, 0.005, n)
-    dyaw = np.radians(rng.normal(0.0, 0.15, n) + _ar1(rng, n, 0.3, tau, 1)[:, 0])
+    dyaw = np.radians(rng.normal(0.0, 0.1, n) + _ar1(rng, n, 0.2, tau, 1)[:, 0])
     droll, dpitch = np.radians(rng.normal(0.0, 0.05, (2, n)))
     R_err = small_rotations(droll, dpitch, dyaw)
     out = T_WC_true.copy()
