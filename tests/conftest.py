@@ -6,7 +6,8 @@ file, a PostgreSQL `TEMPLATE` database); each test gets its own copy, so tests a
 commit, run threads and open several connections.
 
 Servers: PostgreSQL at TEST_POSTGRES_URL (default postgresql://postgres@127.0.0.1:5432/postgres,
-a maintenance database of a superuser) and Redis at TEST_REDIS_URL (default redis://127.0.0.1:6379/15).
+a maintenance database of a superuser) and Redis at TEST_REDIS_URL (default
+redis://127.0.0.1:6379/13, a database that no test worker consumes).
 When one is unreachable: with CI=true the run FAILS, saying what to start; locally a throwaway
 server is started in a temp dir if its binaries exist (initdb/pg_ctl, redis-server), else it fails.
 Nothing is ever skipped.
@@ -24,6 +25,7 @@ import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 from urllib.parse import urlsplit
 
 import pytest
@@ -31,9 +33,10 @@ from sqlalchemy.orm import Session
 
 from app.core import migrations
 from app.core.db import Database
+from app.core.settings import Settings
 
 DEFAULT_PG_URL = "postgresql://postgres@127.0.0.1:5432/postgres"
-DEFAULT_REDIS_URL = "redis://127.0.0.1:6379/15"
+DEFAULT_REDIS_URL = "redis://127.0.0.1:6379/13"
 PG_HINT = (
     "start it with `pg_ctlcluster 15 main start` (Debian) or `docker run -p 5432:5432 "
     "-e POSTGRES_HOST_AUTH_METHOD=trust postgres:15`, or set TEST_POSTGRES_URL to a superuser URL"
@@ -163,7 +166,7 @@ def redis_url() -> Iterator[str]:
             pytest.fail(f"throwaway redis-server did not start on port {port}: {REDIS_HINT}")
         time.sleep(0.05)
     try:
-        yield f"redis://127.0.0.1:{port}/15"
+        yield f"redis://127.0.0.1:{port}/13"
     finally:
         proc.terminate()
         proc.wait(timeout=10)
@@ -236,3 +239,43 @@ def db(database: Database) -> Iterator[Session]:
     finally:
         session.rollback()
         session.close()
+
+
+# ---- the API -------------------------------------------------------------------------------------
+
+TEST_SECRET = "test-secret-key-that-is-long-enough-0123456789"
+
+
+@pytest.fixture
+def api_settings(db_url: str, redis_url: str, tmp_path: Path) -> Settings:
+    """Settings of a test API: the test's database, Redis (database 13) as the broker."""
+    return Settings(
+        environment="test",
+        secret_key=TEST_SECRET,
+        data_dir=tmp_path / "data",
+        database_url=db_url,
+        broker_url=redis_url,
+        worker_ping_timeout_s=0.2,
+    )
+
+
+@pytest.fixture
+def broker(redis_url: str) -> Iterator[Any]:
+    """A Redis client on the broker database, emptied before and after the test."""
+    import redis
+
+    client = redis.Redis.from_url(redis_url)
+    client.flushdb()
+    yield client
+    client.flushdb()
+    client.close()
+
+
+@pytest.fixture
+def client(api_settings: Settings, broker: Any) -> Iterator[Any]:
+    from fastapi.testclient import TestClient
+
+    from app.main import create_app
+
+    with TestClient(create_app(api_settings), raise_server_exceptions=False) as test_client:
+        yield test_client

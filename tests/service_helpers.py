@@ -195,3 +195,44 @@ def submit(
     db.commit()
     assert tasks.pending == [("scoring.score_submission", [created.submission.id])]
     return created.submission
+
+
+def token_for(db: Any, user: Any) -> dict[str, str]:
+    """Authorization header with a fresh API token of `user` (committed)."""
+    from app.accounts.service import create_token
+
+    created = create_token(db, user, "test", lifetime_days=30)
+    db.commit()
+    return {"Authorization": f"Bearer {created.plaintext}"}
+
+
+def queued_tasks(broker: Any, queue: str = "celery") -> list[tuple[str, list[Any]]]:
+    """(task name, args) of the Celery messages waiting in Redis (kombu's JSON envelope, protocol 2)."""
+    import base64
+    import json
+
+    out = []
+    for raw in broker.lrange(queue, 0, -1):
+        envelope = json.loads(raw)
+        body = json.loads(base64.b64decode(envelope["body"]))
+        out.append((envelope["headers"]["task"], body[0]))
+    return out
+
+
+def upload(
+    client: Any,
+    headers: dict[str, str],
+    content: bytes,
+    *,
+    track: str = "odometry",
+    method: str = "m1",
+    filename: str = "results.zip",
+    **fields: Any,
+) -> Any:
+    data = {"track": track, "method_name": method, **{k: str(v) for k, v in fields.items()}}
+    return client.post(
+        "/api/v1/submissions",
+        headers=headers,
+        data=data,
+        files={"file": (filename, content, "application/zip")},
+    )

@@ -1,0 +1,1 @@
+"""Leaderboards: ranking queries (DESIGN §5) and their JSON API."""

@@ -1,0 +1,47 @@
+"""API schemas of leaderboards."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any
+
+from pydantic import BaseModel
+
+
+class ColumnRead(BaseModel):
+    key: str
+    label: str
+    unit: str
+    higher_is_better: bool
+
+
+class LeaderboardEntry(BaseModel):
+    rank: int
+    submission_id: int
+    method_name: str
+    owner: str | None
+    setting: str
+    runtime_s: float | None
+    hardware: str
+    metrics: dict[str, Any]
+    rank_value: float | None
+    complete: bool
+    sessions: int
+    failed_sessions: int
+    published: bool
+    anonymous: bool
+    is_baseline: bool
+    verified: bool
+    created_at: datetime
+
+
+class LeaderboardRead(BaseModel):
+    track: str
+    kind: str
+    title: str
+    rank_by: str
+    higher_is_better: bool
+    gt_version: int | None
+    scorer_version: str
+    columns: list[ColumnRead]
+    entries: list[LeaderboardEntry]

@@ -1,0 +1,162 @@
+"""Ranking (DESIGN §5): complete entries before incomplete ones, then by the track's ranking metric
+in its direction (entries without a value last), ties to the earlier submission (then lower id).
+
+Columns are the flat aggregate metrics written by `app.submissions.scoring`; each says whether
+lower or higher is better. Only results for the benchmark's current ground-truth version and the
+running scorer version are ranked (older versions are history, see the submission's page).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from datetime import datetime
+from typing import Any
+
+from sqlalchemy.orm import Session
+
+from app.benchmarks import service as benchmarks
+from app.benchmarks.repository import BenchmarkRepository
+from app.benchmarks.schema import RANK_METRICS, TrackKind
+from app.leaderboard.repository import LeaderboardRepository
+from app.models import User, utcnow
+from app.scoring import SCORER_VERSION
+from app.submissions.service import get_track
+
+
+@dataclass(frozen=True)
+class Column:
+    key: str
+    label: str
+    unit: str
+    higher_is_better: bool
+
+
+COLUMNS: dict[TrackKind, tuple[Column, ...]] = {
+    TrackKind.ODOMETRY: (
+        Column("t_err_pct", "t_err", "%", False),
+        Column("r_err_deg_per_m", "r_err", "deg/m", False),
+        Column("ate_rmse_m", "ATE RMSE", "m", False),
+        Column("rte_m", "RTE (Δ)", "m", False),
+        Column("rre_deg", "RRE (Δ)", "deg", False),
+        Column("length_ref_m", "L_ref", "m", True),
+        Column("length_est_m", "L_est", "m", True),
+        Column("coverage", "coverage", "", True),
+    ),
+    TrackKind.MAPPING: (
+        Column("ate_rmse_m", "mean ATE RMSE", "m", False),
+        Column("ate_median_m", "median ATE RMSE", "m", False),
+        Column("rte_m", "RTE (Δ)", "m", False),
+        Column("rre_deg", "RRE (Δ)", "deg", False),
+        Column("robustness_auc", "robustness AUC", "", True),
+        Column("t_err_pct", "t_err", "%", False),
+        Column("coverage", "coverage", "", True),
+    ),
+    TrackKind.PLACE_RECOGNITION: (
+        Column("n_tp_per_m", "N_tp / L", "1/m", True),
+        Column("n_tp_per_s", "N_tp / t_n", "1/s", True),
+        Column("s_prf", "s_PRF", "", False),
+        Column("n_p", "N_p", "", True),
+        Column("n_fp", "N_fp", "", False),
+        Column("strict_n_tp_per_m", "strict N_tp / L", "1/m", True),
+        Column("recall_0", "recall (0.25 m, 2°)", "%", True),
+        Column("recall_1", "recall (0.5 m, 5°)", "%", True),
+        Column("recall_2", "recall (5 m, 10°)", "%", True),
+    ),
+}
+
+
+def column_values(kind: TrackKind, metrics: dict[str, Any]) -> dict[str, Any]:
+    """The flat values of a track's columns from an aggregate's metrics."""
+    values: dict[str, Any] = {}
+    for column in COLUMNS[kind]:
+        if column.key == "robustness_auc":
+            values[column.key] = (metrics.get("robustness") or {}).get("auc")
+        elif column.key.startswith("recall_"):
+            percent = metrics.get("recall_percent") or []
+            index = int(column.key.removeprefix("recall_"))
+            values[column.key] = percent[index] if index < len(percent) else None
+        else:
+            values[column.key] = metrics.get(column.key)
+    return values
+
+
+def sort_key(
+    complete: bool, value: float | None, higher_is_better: bool, created_at: datetime, submission_id: int
+) -> tuple[Any, ...]:
+    """Ascending key: complete first; better value first; missing value last; earlier first."""
+    if value is None:
+        return (not complete, 1, 0.0, created_at, submission_id)
+    return (not complete, 0, -value if higher_is_better else value, created_at, submission_id)
+
+
+def leaderboard(
+    db: Session,
+    track_name: str,
+    *,
+    viewer: User | None = None,
+    setting: str | None = None,
+    include_mine: bool = False,
+    now: datetime | None = None,
+) -> dict[str, Any]:
+    now = now or utcnow()
+    track = get_track(db, track_name)
+    spec = benchmarks.track_spec(track)
+    kind = TrackKind(track.kind)
+    version = BenchmarkRepository(db).current_gt_version(track.benchmark_id)
+    rows = (
+        LeaderboardRepository(db).entries(
+            track.id,
+            version.id,
+            SCORER_VERSION,
+            now,
+            setting=setting,
+            include_private_of=viewer.id if (include_mine and viewer is not None) else None,
+        )
+        if version is not None
+        else []
+    )
+    higher = RANK_METRICS[spec.rank_by]
+    ordered = sorted(
+        rows,
+        key=lambda r: sort_key(r[1].complete, r[1].rank_value, higher, r[0].created_at, r[0].id),
+    )
+    entries = []
+    for rank, (submission, aggregate, method, owner) in enumerate(ordered, start=1):
+        show_owner = not submission.anonymous or (
+            viewer is not None and (viewer.is_admin or viewer.id == owner.id)
+        )
+        entries.append(
+            {
+                "rank": rank,
+                "submission_id": submission.id,
+                "method_name": method.name,
+                "owner": owner.name if show_owner else None,
+                "setting": method.setting,
+                "runtime_s": method.runtime_s,
+                "hardware": method.hardware,
+                "metrics": column_values(kind, aggregate.metrics),
+                "rank_value": aggregate.rank_value,
+                "complete": aggregate.complete,
+                "sessions": aggregate.n_sessions,
+                "failed_sessions": aggregate.n_failed,
+                "published": submission.published,
+                "anonymous": submission.anonymous,
+                "is_baseline": submission.is_baseline,
+                "verified": submission.verified,
+                "created_at": submission.created_at,
+            }
+        )
+    return {
+        "track": track.name,
+        "kind": kind.value,
+        "title": track.title,
+        "rank_by": spec.rank_by,
+        "higher_is_better": higher,
+        "gt_version": version.number if version is not None else None,
+        "scorer_version": SCORER_VERSION,
+        "columns": [
+            {"key": c.key, "label": c.label, "unit": c.unit, "higher_is_better": c.higher_is_better}
+            for c in COLUMNS[kind]
+        ],
+        "entries": entries,
+    }
