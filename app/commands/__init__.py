@@ -4,6 +4,6 @@ from __future__ import annotations
 
 from types import ModuleType
 
-from app.commands import dataset, evaluate, placerec, server
+from app.commands import dataset, evaluate, placerec, server, service
 
-COMMAND_MODULES: tuple[ModuleType, ...] = (evaluate, server, dataset, placerec)
+COMMAND_MODULES: tuple[ModuleType, ...] = (evaluate, server, dataset, placerec, service)

@@ -116,7 +116,14 @@ def _add_export_public(sub: Any) -> None:
     parser.set_defaults(handler=run_export_public)
 
 
-SUBCOMMANDS: list[Callable[[Any], None]] = [_add_generate, _add_import_drive, _add_export_public]
+def _add_load(sub: Any) -> None:
+    # `dataset load BENCH` belongs to the service (it writes the database): defined there.
+    from app.commands.service import add_dataset_load
+
+    add_dataset_load(sub)
+
+
+SUBCOMMANDS: list[Callable[[Any], None]] = [_add_generate, _add_import_drive, _add_export_public, _add_load]
 
 
 def register(subparsers: Any) -> None:

@@ -1,0 +1,157 @@
+"""Service administration: `db upgrade`, `user create`, `token create`, `rescore`, `dataset load`.
+
+Every command reads its configuration from the environment (`DATABASE_URL`, `BROKER_URL`, ...;
+see `app.core.settings`) and runs in one committed unit of work. Tasks (re-scoring) are sent only
+after the commit.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from app.core.db import Database
+from app.core.queue import TaskBuffer, TaskQueue
+from app.core.settings import get_settings
+
+
+def run_db_upgrade(args: argparse.Namespace) -> int:
+    from app.core import migrations
+
+    settings = get_settings()
+    migrations.upgrade(settings.database_url, args.revision)
+    database = Database(settings.database_url)
+    try:
+        with database.engine.connect() as conn:
+            print(f"database at revision {migrations.current_revision(conn)}")
+    finally:
+        database.dispose()
+    return 0
+
+
+def run_user_create(args: argparse.Namespace) -> int:
+    from app.accounts.service import create_user
+
+    database = Database(get_settings().database_url)
+    try:
+        with database.session() as db:
+            user = create_user(db, args.name, args.email, args.password, admin=args.admin)
+            role = user.role
+    finally:
+        database.dispose()
+    print(f"created {role} {args.name} <{args.email}>")
+    return 0
+
+
+def run_token_create(args: argparse.Namespace) -> int:
+    from app.accounts.service import create_token, get_user_by_name
+
+    settings = get_settings()
+    database = Database(settings.database_url)
+    try:
+        with database.session() as db:
+            user = get_user_by_name(db, args.name)
+            days = None if args.never_expires else (args.days or settings.token_lifetime_days)
+            created = create_token(db, user, args.token_name, lifetime_days=days)
+            expires = created.token.expires_at
+    finally:
+        database.dispose()
+    until = f"expires {expires:%Y-%m-%d}" if expires is not None else "never expires"
+    print(f"API token {args.token_name!r} for {args.name} ({until}); shown only now:")
+    print(created.plaintext)
+    return 0
+
+
+def run_rescore(args: argparse.Namespace) -> int:
+    from app.submissions.service import request_rescore
+
+    if not args.all and not args.track:
+        raise _usage("rescore: give --track T or --all")
+    settings = get_settings()
+    database = Database(settings.database_url)
+    tasks = TaskBuffer()
+    try:
+        with database.session() as db:
+            ids = request_rescore(db, tasks, track=None if args.all else args.track, force=args.force)
+    except BaseException:
+        tasks.discard()
+        raise
+    finally:
+        database.dispose()
+    queue = TaskQueue(settings.broker_url)
+    try:
+        sent = tasks.flush(queue)
+    finally:
+        queue.close()
+    print(f"queued {len(ids)} submission(s) for re-scoring; {sent} task(s) sent")
+    return 0
+
+
+def run_dataset_load(args: argparse.Namespace) -> int:
+    from app.benchmarks.folder import read_benchmark
+    from app.benchmarks.service import load_benchmark
+
+    folder = read_benchmark(args.bench)
+    database = Database(get_settings().database_url)
+    try:
+        with database.session() as db:
+            report = load_benchmark(db, folder)
+    finally:
+        database.dispose()
+    print(report.summary())
+    return 0
+
+
+def add_dataset_load(sub: Any) -> None:
+    """The `dataset load BENCH` sub-command (registered by `app.commands.dataset`)."""
+    parser: argparse.ArgumentParser = sub.add_parser(
+        "load",
+        help="put a benchmark folder into the database (new ground-truth version when it changed)",
+        description="Load BENCH (the host's full folder, with hidden ground truth) into DATABASE_URL.",
+    )
+    parser.add_argument("bench", type=Path, metavar="BENCH", help="benchmark folder with benchmark.yaml")
+    parser.set_defaults(handler=run_dataset_load)
+
+
+def _usage(message: str) -> Exception:
+    from app.core.errors import UserError
+
+    return UserError(message)
+
+
+def register(subparsers: Any) -> None:
+    db = subparsers.add_parser("db", help="database schema (Alembic migrations)")
+    db_sub = db.add_subparsers(dest="db_command", metavar="SUBCOMMAND", required=True)
+    upgrade = db_sub.add_parser("upgrade", help="apply the migrations to DATABASE_URL")
+    upgrade.add_argument("--revision", default="head", help="target revision (default: head)")
+    upgrade.set_defaults(handler=run_db_upgrade)
+
+    user = subparsers.add_parser("user", help="accounts")
+    user_sub = user.add_subparsers(dest="user_command", metavar="SUBCOMMAND", required=True)
+    create = user_sub.add_parser("create", help="create an account")
+    create.add_argument("name", metavar="NAME")
+    create.add_argument("--email", required=True)
+    create.add_argument("--password", required=True)
+    create.add_argument("--admin", action="store_true", help="role admin (moderation, baselines, no quota)")
+    create.set_defaults(handler=run_user_create)
+
+    token = subparsers.add_parser("token", help="API tokens")
+    token_sub = token.add_subparsers(dest="token_command", metavar="SUBCOMMAND", required=True)
+    token_create = token_sub.add_parser("create", help="print a new API token for user NAME (shown once)")
+    token_create.add_argument("name", metavar="NAME", help="the user")
+    token_create.add_argument("--token-name", default="cli", help="label of the token (default: cli)")
+    token_create.add_argument(
+        "--days", type=int, default=None, help="lifetime (default: TOKEN_LIFETIME_DAYS)"
+    )
+    token_create.add_argument("--never-expires", action="store_true")
+    token_create.set_defaults(handler=run_token_create)
+
+    rescore = subparsers.add_parser(
+        "rescore", help="re-score entries lacking results for the current ground truth and scorer versions"
+    )
+    which = rescore.add_mutually_exclusive_group()
+    which.add_argument("--track", metavar="T")
+    which.add_argument("--all", action="store_true")
+    rescore.add_argument("--force", action="store_true", help="re-score even entries that are current")
+    rescore.set_defaults(handler=run_rescore)

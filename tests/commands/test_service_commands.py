@@ -1,0 +1,73 @@
+"""`drivebench db upgrade | dataset load | user create | token create | rescore` on a real database."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from sqlalchemy import create_engine, inspect, select
+
+from app.cli import main
+from app.core.settings import get_settings
+from tests.service_helpers import write_tiny_benchmark
+
+
+@pytest.fixture
+def env(monkeypatch: pytest.MonkeyPatch, tmp_path: Path, redis_url: str) -> str:
+    url = f"sqlite:///{tmp_path / 'cli.db'}"
+    monkeypatch.setenv("DATABASE_URL", url)
+    monkeypatch.setenv("BROKER_URL", redis_url)
+    get_settings.cache_clear()
+    yield url  # type: ignore[misc]
+    get_settings.cache_clear()
+
+
+def test_admin_commands_set_up_a_working_service(
+    env: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["db", "upgrade"]) == 0
+    assert capsys.readouterr().out.strip() == "database at revision 0001"
+    engine = create_engine(env)
+    assert "submissions" in inspect(engine).get_table_names()
+    bench = write_tiny_benchmark(tmp_path / "bench")
+    assert main(["dataset", "load", str(bench)]) == 0
+    out = capsys.readouterr().out.strip()
+    assert out == (
+        "benchmark 'tiny' created: 3 sessions (3 with ground truth), 3 tracks; ground truth version 1 (new)"
+    )
+    assert main(["dataset", "load", str(bench)]) == 0
+    assert capsys.readouterr().out.strip().endswith("ground truth version 1 (unchanged)")
+    assert (
+        main(["user", "create", "root", "--email", "root@x.org", "--password", "long-password", "--admin"])
+        == 0
+    )
+    assert capsys.readouterr().out.strip() == "created admin root <root@x.org>"
+    assert main(["token", "create", "root"]) == 0
+    token = capsys.readouterr().out.strip().splitlines()[-1]
+    assert token.startswith("dbk_")
+    from app.accounts.service import authenticate_token
+    from app.core.db import Database
+
+    database = Database(env)
+    with database.session() as db:
+        assert authenticate_token(db, token).name == "root"
+        from app.models import User
+
+        assert db.scalars(select(User.role)).all() == ["admin"]
+    database.dispose()
+    assert main(["rescore", "--all"]) == 0
+    assert capsys.readouterr().out.strip() == "queued 0 submission(s) for re-scoring; 0 task(s) sent"
+    engine.dispose()
+
+
+def test_bad_input_is_one_error_line_and_exit_2(env: str, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["db", "upgrade"]) == 0
+    capsys.readouterr()
+    assert main(["user", "create", "a", "--email", "a@x.org", "--password", "long-password"]) == 2
+    assert capsys.readouterr().err.strip() == (
+        "error: user name 'a': use 2-64 letters, digits, '_', '.' or '-'"
+    )
+    assert main(["token", "create", "nobody"]) == 2
+    assert capsys.readouterr().err.strip() == "error: no user 'nobody'"
+    assert main(["rescore"]) == 2
+    assert capsys.readouterr().err.strip() == "error: rescore: give --track T or --all"
