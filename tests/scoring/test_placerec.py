@@ -451,7 +451,7 @@ def test_vectorised_equals_the_literal_transcription(seed: int, mode: str) -> No
     sigma_lit = np.array(lit["covariances"])
     scale = np.abs(sigma_lit).max(axis=(1, 2))[:, None, None]
     assert (np.abs(r.chain.covariance - sigma_lit) <= 1e-12 * scale).all()
-    assert np.allclose(r.chain.distance, lit["distances"], rtol=2e-11, atol=0.0)
+    assert np.allclose(r.chain.distance, lit["distances"], rtol=1e-11, atol=1e-11)
     assert r.length_m == pytest.approx(lit["length_m"], rel=1e-13)
     assert r.duration_s == lit["duration_s"]
     assert r.figure.bin_counts.tolist() == lit["bins"]
