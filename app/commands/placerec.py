@@ -97,6 +97,22 @@ def _load(path: Path, fmt: str, times: Path | None, flag: str) -> Trajectory:
     return read_trajectory(path, fmt, times_ns=times_ns)
 
 
+def _load_localizations(path: Path, fmt: str, times: Path | None) -> Trajectory:
+    """Like `_load`, but a file without any pose (only blank lines and `#` comments) is a valid
+    answer for place recognition: the method localized no frame (N_p = 0)."""
+    import numpy as np
+
+    from app.scoring.trajectory import Trajectory
+
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        text = None  # let the reader report it, naming the file
+    if text is not None and not any(line.split("#", 1)[0].strip() for line in text.splitlines()):
+        return Trajectory.create(np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 4)))
+    return _load(path, fmt, times, "--loc-times")
+
+
 def _query_times(path: Path | None) -> IntArray | None:
     if path is None:
         return None
@@ -110,7 +126,7 @@ def run_placerec(args: argparse.Namespace) -> int:
     from app.scoring.placerec import PlaceRecMode, PlaceRecOptions, evaluate_place_recognition
 
     reference = _load(args.ref, args.ref_format, args.ref_times, "--ref-times")
-    localizations = _load(args.loc, args.loc_format, args.loc_times, "--loc-times")
+    localizations = _load_localizations(args.loc, args.loc_format, args.loc_times)
     options = PlaceRecOptions(
         mode=PlaceRecMode(args.mode), interval_m=args.interval_m, gravity_deg=args.gravity_deg
     )

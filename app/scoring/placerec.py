@@ -221,6 +221,29 @@ class PlaceRecResult:
             "recall": self.recall.to_dict() if self.recall is not None else None,
         }
 
+    def details(self) -> dict[str, Any]:
+        """Everything beyond the §9 object, JSON-ready, for result pages and the paper's Fig. 4:
+        why s_PRF is null, the outlier breakdown, the chain's distances, recall details and the
+        per-localization positions with their true/false flag plus the histogram."""
+        recall: dict[str, Any] | None = None
+        if self.recall is not None:
+            recall = {
+                "localized": list(self.recall.localized),
+                "answered": self.recall.answered,
+                "inliers": self.recall.inliers,
+                "T_WG": self.recall.T_WG.tolist() if self.recall.T_WG is not None else None,
+            }
+        return {
+            "s_prf_reason": self.s_prf_reason,
+            "gravity_failures": self.n_gravity_failures,
+            "pairs_tested": int(self.chain.pairs.shape[0]),
+            "pairs_failed": self.n_failed_pairs,
+            "mahalanobis_gate": self.options.mahalanobis_gate,
+            "pair_distance": self.chain.distance.tolist(),
+            "recall": recall,
+            "figure": self.figure.to_dict(),
+        }
+
 
 def _check_trajectory(traj: Trajectory, what: str) -> None:
     if traj.t_ns.shape[0] > 1 and not bool(np.all(np.diff(traj.t_ns) > 0)):

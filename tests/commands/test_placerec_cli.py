@@ -152,3 +152,16 @@ def test_bad_option_values_are_rejected_by_the_parser(tmp_path: Path) -> None:
         with pytest.raises(SystemExit) as exc:
             main(["placerec", str(ref_path), str(loc_path), *bad])
         assert exc.value.code == 2
+
+
+def test_a_localization_file_without_poses_means_nothing_was_localized(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    ref_path, loc_path, _, _ = _session(tmp_path)
+    loc_path.write_text("# timestamp tx ty tz qx qy qz qw\n\n", encoding="utf-8")
+    assert main(["placerec", str(ref_path), str(loc_path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert (out["n_p"], out["n_fp"], out["n_tp"], out["s_prf"], out["weights"]) == (0, 0.0, 0.0, None, [])
+    assert out["recall"]["percent"] == [0.0, 0.0, 0.0] and out["recall"]["queries"] == 30
+    assert main(["placerec", str(ref_path), str(loc_path)]) == 0
+    assert "n/a (no localizations)" in capsys.readouterr().out

@@ -277,6 +277,15 @@ def test_a_single_gross_outlier_counts_one_and_is_the_only_false_positive() -> N
     assert r.n_fp == 1.0 and r.n_tp == 4.0
     assert r.figure.true_positive.tolist() == [True, True, False, True, True]
     assert r.chain.distance[1] > 20.0 and r.chain.distance[0] < 1e-6
+    details = r.details()
+    assert (details["gravity_failures"], details["pairs_tested"], details["pairs_failed"]) == (0, 4, 2)
+    fig = details["figure"]
+    assert fig["true_positive"] == [True, True, False, True, True]
+    assert fig["distance_m"] == pytest.approx([0.5, 1.0, 1.5, 2.0, 2.5], abs=1e-15)
+    assert fig["loc_y_G"][2] == pytest.approx(5.0, abs=1e-12) and fig["ref_y_W"][2] == pytest.approx(
+        0.0, abs=1e-12
+    )
+    assert fig["bin_counts"] == [4] and sum(fig["bin_counts"]) == 4  # L = 4 m < Δ: one bin, the 4 TPs
 
 
 def test_the_anchor_moves_on_after_a_failed_pair() -> None:
