@@ -388,6 +388,43 @@ def test_table_three_identities() -> None:
     assert len(d["weights"]) == r.n_p
 
 
+def straight_session(
+    length_m: float, duration_s: float, loc_times_s: np.ndarray
+) -> tuple[Trajectory, Trajectory]:
+    """A straight constant-speed reference (10 Hz plus a last sample at `duration_s`) and perfect
+    localizations at the given times."""
+    t = np.append(np.arange(0.0, duration_s, 0.1), duration_s)
+    ref = planar(t.tolist(), (t * (length_m / duration_s)).tolist())
+    return ref, on_reference(ref, loc_times_s.tolist())
+
+
+def test_reproduces_table_three_row_with_two_localizations() -> None:
+    # B2_F1 2018-11-22_17-29-21: 2 localizations, 0 outliers, L = 232.11 m -> m = 47 bins holding
+    # two singletons: mean 2/47, std sqrt(90)/47, s_PRF = sqrt(90)/2 = 4.743 (the paper's value).
+    ref, loc = straight_session(232.11, 208.06, np.array([50.0, 150.0]))
+    r = evaluate_place_recognition(ref, loc)
+    assert r.figure.bin_counts.shape == (47,)
+    assert r.s_prf == pytest.approx(math.sqrt(90) / 2, rel=1e-12)
+    assert f"{r.s_prf:.3f}" == "4.743"
+    assert f"{r.n_tp_per_m:.3f}" == "0.009" and f"{r.n_tp_per_s:.3f}" == "0.010"
+
+
+def test_reproduces_table_three_normalisations_with_fractional_outliers() -> None:
+    # B2_F1 2018-09-21_14-46-46: 605 localizations, 2.5 outliers, L = 500.90 m, t_n = 1077.07 s ->
+    # N_tp/L = 1.203, N_tp/t_n = 0.559. Here 2.5 = a gravity failure (1) + a gross outlier inside
+    # the chain (2 failed pairs) + a gross last localization (1 failed pair).
+    ref, loc = straight_session(500.90, 1077.07, np.linspace(1.0, 1076.0, 605))
+    roll = R_C_CP @ Rotation.from_euler("x", 90, degrees=True).as_matrix() @ R_C_CP.T
+    loc = with_pose(loc, 300, R_extra=roll)
+    loc = with_pose(loc, 100, position=np.array([0.0, 6.0, 0.0]))
+    loc = with_pose(loc, 604, position=np.array([0.0, -6.0, 0.0]))
+    r = evaluate_place_recognition(ref, loc)
+    assert (r.n_p, r.n_fp, r.n_tp) == (605, 2.5, 602.5)
+    assert r.length_m == pytest.approx(500.90, rel=1e-12) and r.duration_s == 1077.07
+    assert (f"{r.n_tp_per_m:.3f}", f"{r.n_tp_per_s:.3f}") == ("1.203", "0.559")
+    assert r.weights[[99, 100, 101, 300, 603, 604]].tolist() == [0.5, 1.0, 0.5, 1.0, 0.5, 0.5]
+
+
 # ---------------------------------------------------------------------------- generated sessions
 
 
