@@ -9,6 +9,7 @@ sessions/<location>/<YYYY-MM-DD_hh-mm-ss>/calibration.yaml       T_VC, T_C_Cp, i
 sessions/<location>/<YYYY-MM-DD_hh-mm-ss>/image_timestamps.txt   frame times (10 Hz), one per line
 sessions/<location>/<YYYY-MM-DD_hh-mm-ss>/odometry.txt           wheel odometry T_C(t0)C, TUM
 sessions/<location>/<YYYY-MM-DD_hh-mm-ss>/groundtruth.txt        lidar reference T_WL_C, TUM
+sessions/<location>/<YYYY-MM-DD_hh-mm-ss>/imu.txt                optional: t wx wy wz ax ay az
 ```
 
 `read_benchmark(dir)` validates `benchmark.yaml` and checks that every file the definition requires
@@ -52,17 +53,20 @@ SESSIONS_DIR = "sessions"
 IMAGE_TIMESTAMPS_FILE = "image_timestamps.txt"
 ODOMETRY_FILE = "odometry.txt"
 GROUNDTRUTH_FILE = "groundtruth.txt"
+IMU_FILE = "imu.txt"  # optional (imported bags): t wx wy wz ax ay az
 
 
 @dataclass(frozen=True)
 class SessionFiles:
-    """Paths of one session's files (`groundtruth` is None when the session has none or it is hidden)."""
+    """Paths of one session's files (`groundtruth` is None when the session has none or it is hidden;
+    `imu` is None unless the optional IMU log is present)."""
 
     directory: Path
     calibration: Path
     image_timestamps: Path
     odometry: Path
     groundtruth: Path | None
+    imu: Path | None = None
 
 
 def session_dir(root: Path, name: str) -> Path:
@@ -209,6 +213,7 @@ def read_benchmark(directory: Path | str) -> BenchmarkFolder:
             image_timestamps=directory_ / IMAGE_TIMESTAMPS_FILE,
             odometry=directory_ / ODOMETRY_FILE,
             groundtruth=gt_path if session.groundtruth and not hidden else None,
+            imu=directory_ / IMU_FILE if (directory_ / IMU_FILE).is_file() else None,
         )
         why = f"session {session.name} of {spec_path}"
         for path in (entry.calibration, entry.image_timestamps, entry.odometry):
