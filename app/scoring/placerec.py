@@ -79,7 +79,11 @@ class PlaceRecOptions:
     recall_gate_deg: float = 10.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "mode", PlaceRecMode(self.mode))
+        try:
+            object.__setattr__(self, "mode", PlaceRecMode(self.mode))
+        except ValueError:
+            modes = ", ".join(m.value for m in PlaceRecMode)
+            raise PlaceRecognitionError(f"option mode must be one of {modes}, got {self.mode!r}") from None
         positive = {
             "interval_m": self.interval_m,
             "gravity_deg": self.gravity_deg,

@@ -518,7 +518,7 @@ def test_unusable_input_raises_place_recognition_error() -> None:
         PlaceRecOptions(interval_m=0.0)
     with pytest.raises(PlaceRecognitionError, match="gravity_deg"):
         PlaceRecOptions(gravity_deg=float("nan"))
-    with pytest.raises(ValueError):
+    with pytest.raises(PlaceRecognitionError, match="paper, strict"):
         PlaceRecOptions(mode="loose")  # type: ignore[arg-type]
 
 
