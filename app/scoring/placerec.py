@@ -32,8 +32,22 @@ from app.scoring.placerec_model import (
     reference_steps,
     tf_quaternion_from_matrix,
 )
-from app.scoring.placerec_recall import AbsoluteRecall, absolute_recall
+from app.scoring.placerec_recall import AbsoluteRecall, absolute_recall, select_query_frames
 from app.scoring.trajectory import NS_PER_S, Trajectory
+
+__all__ = [
+    "CHI2_3DOF_0975",
+    "RECALL_THRESHOLDS",
+    "AbsoluteRecall",
+    "ChainTest",
+    "PlaceRecFigure",
+    "PlaceRecMode",
+    "PlaceRecOptions",
+    "PlaceRecResult",
+    "evaluate_place_recognition",
+    "pool_place_recognition",
+    "select_query_frames",
+]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
