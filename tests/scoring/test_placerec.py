@@ -504,6 +504,60 @@ def test_vectorised_equals_the_literal_transcription(seed: int, mode: str) -> No
     assert r.s_prf == pytest.approx(lit["s_prf"], rel=1e-13)
 
 
+@pytest.mark.parametrize("seed", range(40))
+def test_vectorised_equals_literal_on_irregular_small_cases(seed: int) -> None:
+    # Irregular stamps, several localizations inside one sample interval, some exactly on stamps
+    # (including the first and last), some outside, large turns, tilt and gross errors: every
+    # branch of the pose-list bookkeeping of step 6.
+    rng = np.random.default_rng(1000 + seed)
+    n_ref = int(rng.integers(2, 25))
+    t_ref = np.cumsum(rng.integers(1, 4 * S, n_ref)).astype(np.int64)
+    yaw = np.cumsum(rng.normal(0.0, 0.8, n_ref))
+    tilt = rng.normal(0.0, 0.05, (n_ref, 2))
+    R_WCp = Rotation.from_euler("ZYX", np.column_stack([yaw, tilt])).as_matrix()
+    xyz = np.cumsum(rng.normal(0.0, 1.0, (n_ref, 3)) * [1.0, 1.0, 0.05], axis=0)
+    ref = camera_trajectory(t_ref / S, xyz, R_WCp)
+    ref = Trajectory.create(t_ref, ref.positions, ref.quat_xyzw)
+    span = (int(t_ref[0]) - S, int(t_ref[-1]) + S)
+    t_loc = np.concatenate([rng.integers(*span, int(rng.integers(0, 12))), rng.choice(t_ref, min(n_ref, 4))])
+    if n_ref > 1:  # a burst inside one sample interval
+        i = int(rng.integers(0, n_ref - 1))
+        t_loc = np.concatenate([t_loc, rng.integers(t_ref[i] + 1, t_ref[i + 1], 3)])
+    t_loc = np.unique(t_loc)
+    at = interpolate_se3(ref.t_ns, ref.positions, ref.quat_xyzw, t_loc)
+    inside = at.valid[:, None]
+    p_G = np.where(inside, at.positions, 0.0) + rng.normal(0.0, 0.05, (t_loc.size, 3))
+    R_G = np.where(inside[:, :, None], at.rotations, np.eye(3))
+    gross = rng.random(t_loc.size) < 0.2
+    p_G[gross] += rng.normal(0.0, 3.0, (int(gross.sum()), 3))
+    loc = Trajectory.create(t_loc, p_G, Rotation.from_matrix(R_G @ R_C_CP.T).as_quat())
+    for mode in ("paper", "strict"):
+        r = evaluate_place_recognition(
+            ref,
+            loc,
+            PlaceRecOptions(mode=PlaceRecMode(mode), interval_m=1.5),
+            reference_is_ground_truth=False,
+        )
+        lit = LITERAL.evaluate(
+            ref.t_ns,
+            ref.positions,
+            ref.quat_xyzw,
+            loc.t_ns,
+            loc.positions,
+            loc.quat_xyzw,
+            mode=mode,
+            interval_m=1.5,
+        )
+        assert r.weights.tolist() == lit["weights"]
+        assert r.n_fp == lit["n_fp"]
+        sigma_lit = np.array(lit["covariances"]).reshape(-1, 3, 3)
+        scale = np.abs(sigma_lit).max(axis=(1, 2), initial=0.0)[:, None, None]
+        assert (np.abs(r.chain.covariance - sigma_lit) <= 1e-12 * scale).all()
+        assert np.allclose(r.chain.distance, lit["distances"], rtol=1e-11, atol=1e-11)
+        assert r.figure.bin_counts.tolist() == lit["bins"]
+        assert r.s_prf == (pytest.approx(lit["s_prf"], rel=1e-13) if lit["s_prf"] is not None else None)
+
+
 # ---------------------------------------------------------------------------- errors, pooling
 
 
