@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from app.benchmarks.errors import BenchmarkError
-from app.benchmarks.folder import BenchmarkFolder, read_benchmark
+from app.benchmarks.folder import BenchmarkFolder
 from app.benchmarks.generate import generate_benchmark, plan_benchmark, simulate_session
 from app.benchmarks.generate.calibration import WHEELS, nominal_T_VC
 from app.benchmarks.generate.floorplan import build_floor_plan
@@ -27,15 +27,7 @@ from app.scoring.formats import parse_trajectory
 from app.scoring.options import Alignment, EvaluationOptions
 from app.scoring.placerec import evaluate_place_recognition
 from app.scoring.trajectory import Trajectory
-
-SEED = 7
-
-
-@pytest.fixture(scope="module")
-def demo(tmp_path_factory: pytest.TempPathFactory) -> BenchmarkFolder:
-    out = tmp_path_factory.mktemp("demo") / "bench"
-    generate_benchmark(out, "demo", SEED)
-    return read_benchmark(out)
+from tests.benchmarks.conftest import DEMO_SEED as SEED
 
 
 def _archive(path: Path) -> dict[str, str]:
