@@ -530,7 +530,7 @@ def test_vectorised_equals_literal_on_irregular_small_cases(seed: int) -> None:
     R_G = np.where(inside[:, :, None], at.rotations, np.eye(3))
     gross = rng.random(t_loc.size) < 0.2
     p_G[gross] += rng.normal(0.0, 3.0, (int(gross.sum()), 3))
-    loc = Trajectory.create(t_loc, p_G, Rotation.from_matrix(R_G @ R_C_CP.T).as_quat())
+    loc = Trajectory.create(t_loc, p_G, Rotation.from_matrix(R_G).as_quat())  # at.rotations: R_WC
     for mode in ("paper", "strict"):
         r = evaluate_place_recognition(
             ref,
@@ -548,6 +548,7 @@ def test_vectorised_equals_literal_on_irregular_small_cases(seed: int) -> None:
             mode=mode,
             interval_m=1.5,
         )
+        assert r.chain.pairs.shape[0] == len(lit["distances"]) >= 1  # the chain is exercised
         assert r.weights.tolist() == lit["weights"]
         assert r.n_fp == lit["n_fp"]
         sigma_lit = np.array(lit["covariances"]).reshape(-1, 3, 3)
