@@ -451,18 +451,21 @@ def test_injected_gross_outliers_are_found(seed: int) -> None:
 
 def test_a_rigid_planar_change_of_the_map_frame_changes_nothing() -> None:
     ref, loc, _ = make_session(9, outliers=(6, 25), gravity_flips=(14,), outside=2)
-    R = rot_z(np.array([2.1]))[0]
-    t = np.array([-123.4, 56.7, 1.5])
-    moved = Trajectory.from_poses(
-        loc.t_ns, np.einsum("ij,njk->nik", np.block([[R, t[:, None]], [np.zeros((1, 3)), 1.0]]), loc.poses())
-    )
-    a = evaluate_place_recognition(ref, loc)
-    b = evaluate_place_recognition(ref, moved)
+    change = np.eye(4)
+    change[:3, :3] = rot_z(np.array([2.1]))[0]
+    change[:3, 3] = [-123.4, 56.7, 1.5]
+    moved = Trajectory.from_poses(loc.t_ns, change @ loc.poses())
+    queries = loc.t_ns[2:-2]  # the localizations' own frames, so recall is not trivially 0
+    a = evaluate_place_recognition(ref, loc, query_t_ns=queries)
+    b = evaluate_place_recognition(ref, moved, query_t_ns=queries)
+    assert a.chain.pairs.shape[0] > 40
     assert np.array_equal(a.weights, b.weights)
     assert (a.n_fp, a.n_tp, a.s_prf) == (b.n_fp, b.n_tp, b.s_prf)
-    assert np.allclose(a.chain.distance, b.chain.distance, rtol=1e-9)
+    assert np.allclose(a.chain.distance, b.chain.distance, rtol=1e-9, atol=1e-12)
     assert a.recall is not None and b.recall is not None
-    assert a.recall.percent == b.recall.percent
+    assert a.recall.percent == b.recall.percent and a.recall.localized[2] > 40
+    assert a.recall.T_WG is not None and b.recall.T_WG is not None
+    assert np.allclose(b.recall.T_WG @ change, a.recall.T_WG, atol=1e-9)  # T_WG' = T_WG G'G^-1
 
 
 # ---------------------------------------------------------------------------- vs the literal baseline
