@@ -25,6 +25,7 @@ NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{1,63}$")
 EMAIL_RE = re.compile(r"^[^@\s]+@[^@\s]+$")
 MIN_PASSWORD_CHARS = 8
 LAST_USED_RESOLUTION = timedelta(minutes=5)
+_DUMMY_HASH = security.hash_password("not a real password")
 
 
 def create_user(db: Session, name: str, email: str, password: str, *, admin: bool = False) -> User:
@@ -53,7 +54,10 @@ def create_user(db: Session, name: str, email: str, password: str, *, admin: boo
 def authenticate(db: Session, login: str, password: str) -> User:
     """The active user with this name or e-mail and password; one message for every failure."""
     user = UserRepository(db).by_login(login)
-    if user is None or not user.is_active or not security.verify_password(user.password_hash, password):
+    if user is None:
+        security.verify_password(_DUMMY_HASH, password)  # same cost as for a real account: no enumeration
+        raise InvalidCredentials("wrong user name/e-mail or password")
+    if not user.is_active or not security.verify_password(user.password_hash, password):
         raise InvalidCredentials("wrong user name/e-mail or password")
     if security.password_needs_rehash(user.password_hash):
         user.password_hash = security.hash_password(password)
