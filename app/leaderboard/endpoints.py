@@ -9,7 +9,7 @@ from fastapi import APIRouter, Query
 from app.accounts.dependencies import OptionalUser
 from app.core.deps import SessionDep
 from app.leaderboard import service
-from app.leaderboard.schemas import LeaderboardRead
+from app.leaderboard.schemas import LeaderboardRead, SessionLeaderboardRead
 
 router = APIRouter(tags=["leaderboards"])
 
@@ -26,3 +26,11 @@ def read_leaderboard(
     return LeaderboardRead.model_validate(
         service.leaderboard(db, track, viewer=user, setting=setting, include_mine=mine)
     )
+
+
+@router.get("/leaderboards/{track}/sessions/{session:path}", response_model=SessionLeaderboardRead)
+def read_session_leaderboard(
+    track: str, session: str, db: SessionDep, user: OptionalUser
+) -> SessionLeaderboardRead:
+    """The track's published entries ranked on one session (e.g. `B2_F1/2018-10-12_07-05-30`)."""
+    return SessionLeaderboardRead.model_validate(service.session_leaderboard(db, track, session, viewer=user))

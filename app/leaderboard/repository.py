@@ -8,7 +8,7 @@ from datetime import datetime
 from sqlalchemy import ColumnElement, Row, or_, select
 from sqlalchemy.orm import Session
 
-from app.models import AggregateResult, Method, Submission, SubmissionStatus, User
+from app.models import AggregateResult, Method, SessionResult, Submission, SubmissionStatus, User
 
 
 class LeaderboardRepository:
@@ -48,3 +48,16 @@ class LeaderboardRepository:
         if setting:
             query = query.where(Method.setting == setting)
         return self.db.execute(query).all()
+
+    def session_results(
+        self, submission_ids: Sequence[int], session_id: int, gt_version_id: int, scorer_version: str
+    ) -> dict[int, SessionResult]:
+        rows = self.db.scalars(
+            select(SessionResult).where(
+                SessionResult.submission_id.in_(list(submission_ids)),
+                SessionResult.session_id == session_id,
+                SessionResult.gt_version_id == gt_version_id,
+                SessionResult.scorer_version == scorer_version,
+            )
+        ).all()
+        return {r.submission_id: r for r in rows}

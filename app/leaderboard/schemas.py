@@ -33,6 +33,7 @@ class LeaderboardEntry(BaseModel):
     is_baseline: bool
     verified: bool
     created_at: datetime
+    error: str | None = None
 
 
 class LeaderboardRead(BaseModel):
@@ -45,3 +46,7 @@ class LeaderboardRead(BaseModel):
     scorer_version: str
     columns: list[ColumnRead]
     entries: list[LeaderboardEntry]
+
+
+class SessionLeaderboardRead(LeaderboardRead):
+    session: str

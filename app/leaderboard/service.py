@@ -160,3 +160,104 @@ def leaderboard(
         ],
         "entries": entries,
     }
+
+
+def _get(metrics: dict[str, Any], *path: str) -> Any:
+    node: Any = metrics
+    for key in path:
+        if not isinstance(node, dict):
+            return None
+        node = node.get(key)
+    return node
+
+
+SESSION_COLUMNS: dict[TrackKind, tuple[tuple[Column, tuple[str, ...]], ...]] = {
+    kind: cols
+    for kinds, cols in (
+        (
+            (TrackKind.ODOMETRY, TrackKind.MAPPING),
+            (
+                (Column("t_err_pct", "t_err", "%", False), ("drift", "t_err_pct")),
+                (Column("r_err_deg_per_m", "r_err", "deg/m", False), ("drift", "r_err_deg_per_m")),
+                (Column("ate_rmse_m", "ATE RMSE", "m", False), ("ate", "trans", "rmse")),
+                (Column("rte_m", "RTE (Δ)", "m", False), ("rpe", "trans", "rmse")),
+                (Column("rre_deg", "RRE (Δ)", "deg", False), ("rpe", "rot_deg", "rmse")),
+                (Column("coverage", "coverage", "", True), ("coverage",)),
+            ),
+        ),
+        (
+            (TrackKind.PLACE_RECOGNITION,),
+            (
+                (Column("n_tp_per_m", "N_tp / L", "1/m", True), ("n_tp_per_m",)),
+                (Column("n_tp_per_s", "N_tp / t_n", "1/s", True), ("n_tp_per_s",)),
+                (Column("s_prf", "s_PRF", "", False), ("s_prf",)),
+                (Column("n_p", "N_p", "", True), ("n_p",)),
+                (Column("n_fp", "N_fp", "", False), ("n_fp",)),
+            ),
+        ),
+    )
+    for kind in kinds
+}
+SESSION_RANK_BY = {TrackKind.ODOMETRY: "t_err_pct", TrackKind.MAPPING: "ate_rmse_m"}
+
+
+def session_leaderboard(
+    db: Session,
+    track_name: str,
+    session_name: str,
+    *,
+    viewer: User | None = None,
+    now: datetime | None = None,
+) -> dict[str, Any]:
+    """One session's ranking within a track: the entries of `leaderboard()` ordered by that session's
+    own metric (odometry: drift t_err; mapping: ATE RMSE; place recognition: N_tp/L), sessions the
+    scorer could not score last."""
+    from app.submissions.exceptions import TrackNotFound
+
+    board = leaderboard(db, track_name, viewer=viewer, now=now)
+    track = get_track(db, track_name)
+    kind = TrackKind(track.kind)
+    entries = BenchmarkRepository(db).track_entries(track.id)
+    session = next((e.session for e in entries if e.session.name == session_name), None)
+    if session is None:
+        raise TrackNotFound(f"track {track_name!r} does not score a session {session_name!r}")
+    version = BenchmarkRepository(db).current_gt_version(track.benchmark_id)
+    results = (
+        LeaderboardRepository(db).session_results(
+            [e["submission_id"] for e in board["entries"]], session.id, version.id, SCORER_VERSION
+        )
+        if version is not None
+        else {}
+    )
+    columns = SESSION_COLUMNS[kind]
+    rank_key = SESSION_RANK_BY.get(kind, benchmarks.track_spec(track).rank_by)
+    higher = next(c.higher_is_better for c, _ in columns if c.key == rank_key)
+    rows = []
+    for entry in board["entries"]:
+        result = results.get(entry["submission_id"])
+        metrics = {c.key: _get(result.metrics, *path) if result else None for c, path in columns}
+        rows.append(
+            {
+                **entry,
+                "metrics": metrics,
+                "rank_value": metrics[rank_key],
+                "complete": bool(result and result.ok),
+                "error": result.error if result else "no result",
+            }
+        )
+    rows.sort(
+        key=lambda r: sort_key(r["complete"], r["rank_value"], higher, r["created_at"], r["submission_id"])
+    )
+    for rank, row in enumerate(rows, start=1):
+        row["rank"] = rank
+    return {
+        **board,
+        "session": session.name,
+        "rank_by": rank_key,
+        "higher_is_better": higher,
+        "columns": [
+            {"key": c.key, "label": c.label, "unit": c.unit, "higher_is_better": c.higher_is_better}
+            for c, _ in columns
+        ],
+        "entries": rows,
+    }

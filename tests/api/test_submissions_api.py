@@ -243,3 +243,34 @@ def test_bad_form_fields_are_422_json(client: Any, setup: Any) -> None:
         "error": "track_not_found",
         "detail": "no track 'nope' (tracks: odometry, mapping, place-recognition)",
     }
+
+
+def test_per_session_leaderboard_ranks_on_that_session_only(client: Any, setup: Any) -> None:
+    db, alice, _ = setup
+    # "split": good on the first session, poor on the second; "steady": the reverse mix.
+    split = zip_archive(
+        {
+            session_to_filename(TEST_SESSIONS[0]): estimate_text(1, scale=1.001),
+            session_to_filename(TEST_SESSIONS[1]): estimate_text(2, scale=1.08),
+        }
+    )
+    steady = zip_archive(
+        {
+            session_to_filename(TEST_SESSIONS[0]): estimate_text(1, scale=1.03),
+            session_to_filename(TEST_SESSIONS[1]): estimate_text(2, scale=1.03),
+        }
+    )
+    ids = {}
+    for name, content in (("split", split), ("steady", steady)):
+        ids[name] = upload(client, alice, content, method=name).json()["id"]
+        score_submission(db, ids[name], worker_id="w")
+        db.commit()
+        client.post(f"/api/v1/submissions/{ids[name]}/publish", headers=alice)
+    first = client.get(f"/api/v1/leaderboards/odometry/sessions/{TEST_SESSIONS[0]}").json()
+    second = client.get(f"/api/v1/leaderboards/odometry/sessions/{TEST_SESSIONS[1]}").json()
+    assert first["session"] == TEST_SESSIONS[0] and first["rank_by"] == "t_err_pct"
+    assert [e["method_name"] for e in first["entries"]] == ["split", "steady"]
+    assert [e["method_name"] for e in second["entries"]] == ["steady", "split"]
+    assert first["entries"][0]["metrics"]["t_err_pct"] < first["entries"][1]["metrics"]["t_err_pct"]
+    unknown = client.get("/api/v1/leaderboards/odometry/sessions/B2_F1/2000-01-01_00-00-00")
+    assert unknown.status_code == 404 and unknown.json()["error"] == "track_not_found"
