@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import csv
+import io
 from typing import Annotated
 
 from fastapi import APIRouter, Query
+from fastapi.responses import Response
 
 from app.accounts.dependencies import OptionalUser
 from app.core.deps import SessionDep
@@ -34,3 +37,36 @@ def read_session_leaderboard(
 ) -> SessionLeaderboardRead:
     """The track's published entries ranked on one session (e.g. `B2_F1/2018-10-12_07-05-30`)."""
     return SessionLeaderboardRead.model_validate(service.session_leaderboard(db, track, session, viewer=user))
+
+
+@router.get(
+    "/leaderboards/{track}/export.csv",
+    response_class=Response,
+    responses={200: {"content": {"text/csv": {}}}},
+)
+def export_leaderboard_csv(
+    track: str, db: SessionDep, user: OptionalUser, setting: Annotated[str | None, Query()] = None
+) -> Response:
+    """The published leaderboard as CSV: rank, method, owner, setting, complete, then every column."""
+    board = service.leaderboard(db, track, viewer=user, setting=setting)
+    keys = [c["key"] for c in board["columns"]]
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(["rank", "submission_id", "method", "owner", "setting", "complete", *keys])
+    for e in board["entries"]:
+        writer.writerow(
+            [
+                e["rank"],
+                e["submission_id"],
+                e["method_name"],
+                e["owner"] or "anonymous",
+                e["setting"],
+                e["complete"],
+                *("" if e["metrics"].get(k) is None else repr(e["metrics"][k]) for k in keys),
+            ]
+        )
+    return Response(
+        out.getvalue(),
+        media_type="text/csv",
+        headers={"Content-Disposition": f'attachment; filename="{board["track"]}-leaderboard.csv"'},
+    )

@@ -8,7 +8,7 @@ from fastapi import APIRouter, Form, Query, Response, UploadFile, status
 from pydantic import BaseModel, ConfigDict
 from sqlalchemy.orm import Session
 
-from app.accounts.dependencies import CurrentUser, OptionalUser
+from app.accounts.dependencies import AdminUser, CurrentUser, OptionalUser
 from app.core.deps import SessionDep, SettingsDep, TasksDep
 from app.models import Submission, User, utcnow
 from app.submissions import service
@@ -49,8 +49,7 @@ def submission_read(db: Session, submission: Submission, viewer: User | None) ->
             gt_version=version_numbers.get(aggregate.gt_version_id, 0),
             scorer_version=aggregate.scorer_version,
             complete=aggregate.complete,
-            aggregate={k: v for k, v in aggregate.metrics.items() if not k.startswith("pooled")}
-            | {"pooled": aggregate.metrics.get("pooled")},
+            aggregate=dict(aggregate.metrics),
             sessions={names[r.session_id]: {"ok": r.ok, "error": r.error, **r.metrics} for r in rows},
         )
     history: list[dict[str, Any]] = []
@@ -253,3 +252,46 @@ def update_method(method_id: int, body: MethodUpdate, db: SessionDep, user: Curr
         if value is not None:
             setattr(method, key, value)
     return MethodRead.model_validate(method)
+
+
+class ModerationUpdate(BaseModel):
+    hidden: bool | None = None
+    flagged: bool | None = None
+    verified: bool | None = None
+    is_baseline: bool | None = None
+
+
+@router.post("/admin/submissions/{submission_id}", response_model=SubmissionRead, tags=["admin"])
+def moderate_submission(
+    submission_id: int, body: ModerationUpdate, db: SessionDep, admin: AdminUser
+) -> SubmissionRead:
+    """Admins: hide, flag, verify or mark a submission as a baseline."""
+    flags = {k: v for k, v in body.model_dump().items() if v is not None}
+    return submission_read(db, service.moderate(db, submission_id, admin, flags), admin)
+
+
+class RescoreRequest(BaseModel):
+    track: str | None = None
+    force: bool = False
+
+
+class RescoreQueued(BaseModel):
+    queued: list[int]
+
+
+@router.post("/admin/rescore", response_model=RescoreQueued, tags=["admin"])
+def rescore(body: RescoreRequest, db: SessionDep, tasks: TasksDep, admin: AdminUser) -> RescoreQueued:
+    """Admins: re-score entries lacking results for the current ground-truth and scorer versions."""
+    return RescoreQueued(queued=service.request_rescore(db, tasks, track=body.track, force=body.force))
+
+
+class QueueStatusRead(BaseModel):
+    submissions: dict[str, int]
+    finished_last_hour: int
+    finished_last_day: int
+
+
+@router.get("/status", response_model=QueueStatusRead, tags=["health"])
+def read_status(db: SessionDep) -> QueueStatusRead:
+    """Queue depth per status and recent throughput (workers alive: see /health)."""
+    return QueueStatusRead.model_validate(service.queue_status(db))

@@ -202,3 +202,17 @@ class SubmissionRepository:
     def bump_sent(self, ids: Sequence[int], now: datetime) -> None:
         if ids:
             self.db.execute(update(Submission).where(Submission.id.in_(list(ids))).values(last_sent_at=now))
+
+    def count_by_status(self) -> dict[str, int]:
+        rows = self.db.execute(select(Submission.status, func.count()).group_by(Submission.status)).all()
+        counts = {s.value: 0 for s in SubmissionStatus}
+        counts.update({str(status): int(n) for status, n in rows})
+        return counts
+
+    def finished_since(self, since: datetime) -> int:
+        return int(
+            self.db.scalar(
+                select(func.count()).select_from(Submission).where(Submission.finished_at >= since)
+            )
+            or 0
+        )

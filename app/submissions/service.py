@@ -390,3 +390,46 @@ __all__ = [
     "unpublish",
     "withdraw",
 ]
+
+
+# ---- moderation and status -----------------------------------------------------------------------
+
+MODERATION_FLAGS = ("hidden", "flagged", "verified", "is_baseline")
+
+
+def moderate(
+    db: Session, submission_id: int, admin: User, flags: dict[str, bool], *, now: datetime | None = None
+) -> Submission:
+    """Set admin flags (hidden, flagged, verified, is_baseline) on a submission; logged as a rule event."""
+    from app.accounts.service import require_admin
+
+    require_admin(admin)
+    submission = SubmissionRepository(db).get_for_update(submission_id)
+    if submission is None:
+        raise SubmissionNotFound(f"no submission {submission_id}")
+    changed = {k: v for k, v in flags.items() if k in MODERATION_FLAGS and getattr(submission, k) != v}
+    for key, value in changed.items():
+        setattr(submission, key, value)
+    if changed:
+        SubmissionRepository(db).add_event(
+            RuleEvent(
+                user_id=submission.user_id,
+                track_id=submission.track_id,
+                submission_id=submission.id,
+                kind="moderation",
+                detail=f"by {admin.name}: " + ", ".join(f"{k}={v}" for k, v in sorted(changed.items())),
+                created_at=now or utcnow(),
+            )
+        )
+    return submission
+
+
+def queue_status(db: Session, *, now: datetime | None = None) -> dict[str, Any]:
+    """Counts per status and the number finished in the last hour and day (the status page)."""
+    now = now or utcnow()
+    repo = SubmissionRepository(db)
+    return {
+        "submissions": repo.count_by_status(),
+        "finished_last_hour": repo.finished_since(now - timedelta(hours=1)),
+        "finished_last_day": repo.finished_since(now - timedelta(days=1)),
+    }

@@ -274,3 +274,62 @@ def test_per_session_leaderboard_ranks_on_that_session_only(client: Any, setup: 
     assert first["entries"][0]["metrics"]["t_err_pct"] < first["entries"][1]["metrics"]["t_err_pct"]
     unknown = client.get("/api/v1/leaderboards/odometry/sessions/B2_F1/2000-01-01_00-00-00")
     assert unknown.status_code == 404 and unknown.json()["error"] == "track_not_found"
+
+
+def test_admins_moderate_and_hidden_entries_leave_the_leaderboard(client: Any, setup: Any) -> None:
+    db, alice, bob = setup
+    admin = token_for(db, make_user(db, "host", admin=True))
+    sub_id = upload(client, alice, trajectory_archive()).json()["id"]
+    score_submission(db, sub_id, worker_id="w")
+    db.commit()
+    client.post(f"/api/v1/submissions/{sub_id}/publish", headers=alice)
+    refused = client.post(f"/api/v1/admin/submissions/{sub_id}", headers=bob, json={"hidden": True})
+    assert refused.status_code == 403 and refused.json()["error"] == "admin_required"
+    verified = client.post(f"/api/v1/admin/submissions/{sub_id}", headers=admin, json={"verified": True})
+    assert verified.status_code == 200
+    assert client.get("/api/v1/leaderboards/odometry").json()["entries"][0]["verified"] is True
+    client.post(f"/api/v1/admin/submissions/{sub_id}", headers=admin, json={"hidden": True})
+    assert client.get("/api/v1/leaderboards/odometry").json()["entries"] == []
+    assert client.get(f"/api/v1/submissions/{sub_id}").status_code == 404
+    status = client.get("/api/v1/status").json()
+    assert status["submissions"]["scored"] == 1 and status["finished_last_hour"] == 1
+
+
+def test_leaderboard_csv_export(client: Any, setup: Any) -> None:
+    db, alice, _ = setup
+    sub_id = upload(client, alice, trajectory_archive(), setting="mono").json()["id"]
+    score_submission(db, sub_id, worker_id="w")
+    db.commit()
+    client.post(f"/api/v1/submissions/{sub_id}/publish", headers=alice)
+    response = client.get("/api/v1/leaderboards/odometry/export.csv")
+    assert response.status_code == 200 and response.headers["content-type"].startswith("text/csv")
+    header, row = response.text.splitlines()
+    assert header.split(",")[:7] == [
+        "rank",
+        "submission_id",
+        "method",
+        "owner",
+        "setting",
+        "complete",
+        "t_err_pct",
+    ]
+    cells = row.split(",")
+    assert cells[:6] == ["1", str(sub_id), "m1", "alice", "mono", "True"]
+    board = client.get("/api/v1/leaderboards/odometry").json()
+    assert float(cells[6]) == board["entries"][0]["metrics"]["t_err_pct"]
+
+
+def test_admin_rescore_queues_only_entries_without_current_results(
+    client: Any, setup: Any, broker: Any
+) -> None:
+    db, alice, _ = setup
+    admin = token_for(db, make_user(db, "host", admin=True))
+    sub_id = upload(client, alice, trajectory_archive()).json()["id"]
+    score_submission(db, sub_id, worker_id="w")
+    db.commit()
+    broker.flushdb()
+    assert client.post("/api/v1/admin/rescore", headers=admin, json={}).json() == {"queued": []}
+    forced = client.post("/api/v1/admin/rescore", headers=admin, json={"track": "odometry", "force": True})
+    assert forced.json() == {"queued": [sub_id]}
+    assert queued_tasks(broker) == [("scoring.score_submission", [sub_id])]
+    assert client.get(f"/api/v1/submissions/{sub_id}", headers=alice).json()["status"] == "queued"
