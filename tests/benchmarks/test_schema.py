@@ -213,3 +213,35 @@ def test_calibration_needs_four_equidistant_coefficients() -> None:
     data = calibration_dict()
     data["camera"]["distortion_coeffs"] = [0.1]
     assert "camera: equidistant distortion needs 4 coefficients" in _calibration_problem(data)
+
+
+def test_place_recognition_track_builds_the_scorers_options() -> None:
+    from app.scoring.placerec import PlaceRecMode, PlaceRecOptions
+
+    data = minimal_spec()
+    data["tracks"][2]["place_recognition"] = {"mode": "strict", "interval_m": 10.0}
+    track = BenchmarkSpec.model_validate(data).track("place-recognition")
+    options = track.placerec_options()
+    assert options == PlaceRecOptions(mode=PlaceRecMode.STRICT, interval_m=10.0, gravity_deg=15.0)
+    assert BenchmarkSpec.model_validate(minimal_spec()).track("place-recognition").placerec_options() == (
+        PlaceRecOptions()
+    )
+
+
+def test_place_recognition_track_refuses_an_alignment() -> None:
+    data = minimal_spec()
+    data["tracks"][2]["alignment"] = "se3"
+    assert "tracks[2] (place-recognition): a place-recognition track has no trajectory alignment" in _problem(
+        data
+    )
+
+
+def test_rules_are_per_benchmark_with_a_per_track_override() -> None:
+    data = minimal_spec()
+    data["rules"] = {"max_per_day": 5, "max_per_month": 40}
+    data["tracks"][1]["rules"] = {"max_per_day": 1, "max_per_month": 4, "min_gap_s": 0}
+    spec = BenchmarkSpec.model_validate(data)
+    assert spec.rules_for(spec.track("odometry")).max_per_day == 5
+    assert spec.rules_for(spec.track("mapping")).max_per_month == 4
+    data["rules"] = {"max_per_day": 5, "max_per_month": 4}
+    assert "rules: max_per_month must be at least max_per_day" in _problem(data)
