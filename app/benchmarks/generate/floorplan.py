@@ -102,9 +102,10 @@ def plan_route(
 ) -> FloatArray:
     """Waypoints (K, 2) of a walk of exactly `length_m` metres along corridors.
 
-    The walk starts at a random junction, picks at each junction among the corridors visited least
-    (all visits count when `coverage` is set, so a mapping session sweeps the floor first), turns
-    back only at dead ends or with 3 % probability, and ends part-way along its last corridor.
+    The walk starts at a random junction, prefers the corridors visited least, turns back only at
+    dead ends or with 3 % probability, and ends part-way along its last corridor. With `coverage`
+    (a mapping session) it sweeps the floor first: when every corridor at a junction is done it
+    heads along a shortest path to the nearest corridor not yet driven.
     """
     if length_m <= 0.0:
         raise ValueError("route length must be positive")
@@ -120,9 +121,13 @@ def plan_route(
         if previous >= 0 and len(forward) < len(options) and rng.random() < 0.03:
             forward = options
         counts = np.array([visits[e] for _, e in forward], dtype=np.float64)
-        weight = np.exp(-(3.0 if coverage else 0.7) * (counts - counts.min()))
-        choice = int(rng.choice(len(forward), p=weight / weight.sum()))
-        nxt, edge = forward[choice]
+        toward = _toward_unvisited(neighbours, visits, node) if coverage and counts.min() > 0 else None
+        if toward is not None:
+            nxt, edge = toward
+        else:
+            weight = np.exp(-(3.0 if coverage else 0.7) * (counts - counts.min()))
+            choice = int(rng.choice(len(forward), p=weight / weight.sum()))
+            nxt, edge = forward[choice]
         step = float(np.linalg.norm(plan.nodes[nxt] - plan.nodes[node]))
         if travelled + step >= length_m:
             frac = (length_m - travelled) / step
@@ -133,3 +138,23 @@ def plan_route(
         previous, node = node, nxt
         points.append(plan.nodes[node])
     return np.asarray(points, dtype=np.float64)
+
+
+def _toward_unvisited(
+    neighbours: list[list[tuple[int, int]]], visits: IntArray, start: int
+) -> tuple[int, int] | None:
+    """First (node, edge) step of a fewest-corridors path to a junction with an undriven corridor."""
+    first: dict[int, tuple[int, int] | None] = {start: None}
+    frontier = [start]
+    while frontier:
+        following = []
+        for node in frontier:
+            for nxt, edge in neighbours[node]:
+                if nxt in first:
+                    continue
+                first[nxt] = first[node] or (nxt, edge)
+                if any(visits[e] == 0 for _, e in neighbours[nxt]):
+                    return first[nxt]
+                following.append(nxt)
+        frontier = following
+    return None

@@ -49,7 +49,7 @@ from app.benchmarks.generate.calibration import WHEELS, nominal_calibration, nom
 from app.benchmarks.generate.floorplan import FloorPlan, build_floor_plan, plan_route
 from app.benchmarks.generate.motion import interpolate_planar, simulate_motion
 from app.benchmarks.generate.odometry import (
-    _ar1,
+    gauss_markov,
     lidar_groundtruth,
     planar_to_se3,
     simulate_encoders,
@@ -128,7 +128,7 @@ def simulate_session(plan: SessionPlan, floor: FloorPlan, seed: int) -> Simulate
     tau = (t_ns - t0_ns) / 1e9
     x, y, theta = interpolate_planar(motion, tau)
     # Rough floors rock the robot a little (≈0.15° roll/pitch, 0.5 s correlation).
-    vibration = np.radians(_ar1(rng_img, count, 0.15, 5.0, 2))
+    vibration = np.radians(gauss_markov(rng_img, count, 0.15, 5.0, 2))
     T_FV = planar_to_se3(x, y, theta)
     T_FV[:, :3, :3] = T_FV[:, :3, :3] @ small_rotations(vibration[:, 0], vibration[:, 1], np.zeros(count))
     T_VC = nominal_T_VC()

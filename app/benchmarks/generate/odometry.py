@@ -128,7 +128,7 @@ def wheel_odometry_camera_poses(
     return se3_inverse(T_VC[None]) @ T_V0_V @ T_VC[None]
 
 
-def _ar1(rng: np.random.Generator, n: int, sigma: float, tau_samples: float, dims: int) -> FloatArray:
+def gauss_markov(rng: np.random.Generator, n: int, sigma: float, tau_samples: float, dims: int) -> FloatArray:
     """(n, dims) stationary first-order Gauss-Markov noise with std `sigma`, correlation time τ."""
     a = np.exp(-1.0 / max(tau_samples, 1e-9))
     drive = rng.normal(0.0, sigma * np.sqrt(1.0 - a * a), (n, dims))
@@ -153,9 +153,9 @@ def lidar_groundtruth(T_WC_true: FloatArray, rate_hz: float, rng: np.random.Gene
     """(N, 4, 4) true camera poses perturbed like a 2-D lidar SLAM reference (world-frame errors)."""
     n = len(T_WC_true)
     tau = 5.0 * rate_hz  # 5 s correlation time
-    dxy = rng.normal(0.0, 0.02, (n, 2)) + _ar1(rng, n, 0.03, tau, 2)
+    dxy = rng.normal(0.0, 0.02, (n, 2)) + gauss_markov(rng, n, 0.03, tau, 2)
     dz = rng.normal(0.0, 0.005, n)
-    dyaw = np.radians(rng.normal(0.0, 0.1, n) + _ar1(rng, n, 0.2, tau, 1)[:, 0])
+    dyaw = np.radians(rng.normal(0.0, 0.1, n) + gauss_markov(rng, n, 0.2, tau, 1)[:, 0])
     droll, dpitch = np.radians(rng.normal(0.0, 0.05, (2, n)))
     R_err = small_rotations(droll, dpitch, dyaw)
     out = T_WC_true.copy()
