@@ -3,9 +3,9 @@
 `score_submission(db, submission_id, worker_id=...)` is what the `scoring.score_submission` task
 calls inside its session scope (the caller commits; this module never does). It:
 
-1. locks the submission row and checks its state: a missing, cancelled, withdrawn, rejected or
-   failed submission, one already scored for the current (ground-truth version, scorer version),
-   or one running under another worker's live lease is left alone (`action` says why);
+1. locks the submission row and checks its state: a missing, cancelled, withdrawn, rejected,
+   failed or scored submission, or one running under another worker's live lease, is left alone
+   (`action` says why); re-scoring goes through `service.request_rescore`, which re-queues;
 2. claims it (`running`, `worker_id`, `lease_expires_at = now + LEASE_S`, `attempts += 1`), or
    marks it `failed` when it was already claimed `max_attempts` times;
 3. reads the stored archive, the track's sessions and, per session, the hidden ground truth of the
@@ -124,10 +124,13 @@ def claim_submission(
         SubmissionStatus.FAILED,
     ):
         return ScoreOutcome(submission_id, status, "skipped", submission.error)
-    version = _current_version(db, submission)
-    repo = SubmissionRepository(db)
-    if status == SubmissionStatus.SCORED and repo.aggregate(submission.id, version.id, SCORER_VERSION):
-        return ScoreOutcome(submission_id, status, "already-scored", gt_version=version.number)
+    if status == SubmissionStatus.SCORED:
+        # Scored entries are re-scored only through `request_rescore`, which puts them back in
+        # `queued`; a late duplicate message must not re-run (or fail) a finished submission.
+        version = _current_version(db, submission)
+        current = SubmissionRepository(db).aggregate(submission.id, version.id, SCORER_VERSION)
+        note = None if current is not None else "results are for an older version; request a rescore"
+        return ScoreOutcome(submission_id, status, "already-scored", note, gt_version=version.number)
     if status == SubmissionStatus.RUNNING:
         if submission.worker_id == worker_id:
             submission.lease_expires_at = _lease(settings, now)

@@ -137,6 +137,10 @@ def test_new_ground_truth_version_rescoring_keeps_the_old_results(tiny: Session,
     score_submission(db, sub.id, worker_id="w1")
     db.commit()
     load_tiny(db, tmp_path / "bench2", gt_phase=0.02)
+    stray = score_submission(db, sub.id, worker_id="w9")  # a late duplicate message changes nothing
+    db.commit()
+    assert (stray.action, stray.gt_version) == ("already-scored", 2)
+    assert stray.error == "results are for an older version; request a rescore"
     tasks = TaskBuffer()
     assert request_rescore(db, tasks) == [sub.id]
     db.commit()
