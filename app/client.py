@@ -148,6 +148,11 @@ class DrivebenchClient:
         body: dict[str, Any] = self._request("GET", f"/api/v1/submissions/{submission_id}")
         return body
 
+    def publish(self, submission_id: int) -> dict[str, Any]:
+        """`POST /api/v1/submissions/{id}/publish` (owner or admin; the submission must be scored)."""
+        body: dict[str, Any] = self._request("POST", f"/api/v1/submissions/{submission_id}/publish")
+        return body
+
     def health(self) -> dict[str, Any]:
         body: dict[str, Any] = self._request("GET", "/api/v1/health")
         return body

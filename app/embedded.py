@@ -36,7 +36,7 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -404,11 +404,15 @@ def find_baselines(benchmark_dir: Path) -> list[Baseline]:
     return baselines
 
 
-def _last_token_line(stdout: str) -> str:
-    lines = [line.strip() for line in stdout.splitlines() if line.strip()]
-    if not lines:
-        raise UserError("`drivebench token create` printed no token")
-    return lines[-1].split()[-1]
+@contextlib.contextmanager
+def _database(config: EmbeddedConfig) -> Iterator[Any]:
+    from app.core.db import Database
+
+    database = Database(config.database_url)
+    try:
+        yield database
+    finally:
+        database.dispose()
 
 
 def first_start(
@@ -430,51 +434,101 @@ def first_start(
         state.mark("benchmark_loaded")
     credentials = None
     if not state.done("admin_created"):
+        # In this process, not through `drivebench user create`: a password on a command line is
+        # visible to every local user in the process list.
         password = secrets.token_urlsafe(18)
-        run_step(
-            config,
-            env,
-            ["user", "create", ADMIN_NAME, "--email", ADMIN_EMAIL, "--password", password, "--admin"],
-            log=log,
-        )
-        token = _last_token_line(run_step(config, env, ["token", "create", ADMIN_NAME], log=log))
+        with _database(config) as database, database.session() as db:
+            from app.accounts.service import create_token, create_user
+
+            admin = create_user(db, ADMIN_NAME, ADMIN_EMAIL, password, admin=True)
+            token = create_token(db, admin, "drivebench-serve", lifetime_days=None).plaintext
         state.mark("admin_created")
         credentials = {"user": ADMIN_NAME, "password": password, "token": token}
     return credentials
 
 
-def submit_baselines(
-    config: EmbeddedConfig, state: State, token: str | None, out: Callable[[str], None]
-) -> None:
-    """Submit every generated baseline not yet submitted, through the REST API (as users do)."""
-    from app.client import ClientConfig, DrivebenchClient
+class BaselinePublisher:
+    """Submits the generated baselines through the REST API (as any user would, marked `baseline`)
+    and publishes each once it is scored, so the leaderboards show them. Progress is kept in
+    `state.json` (`baselines`: key → submission id, `baselines_done`: ids published or given up),
+    so a restart finishes what an interrupted first start began and never submits twice."""
 
-    if state.done("baselines_submitted"):
-        return
-    baselines = find_baselines(config.benchmark_dir)
-    if not baselines:
-        state.mark("baselines_submitted")
-        return
-    if token is None:
-        out("baselines not submitted: no admin token (delete state.json's admin_created to recreate it)")
-        return
-    submitted: dict[str, int] = dict(state.data.get("baselines", {}))
-    with DrivebenchClient(ClientConfig(server=config.url, token=token)) as client:
-        for baseline in baselines:
-            key = f"{baseline.track}:{baseline.method_name}"
-            if key in submitted:
-                continue
-            body = client.submit(
-                baseline.archive,
-                track=baseline.track,
-                method_name=baseline.method_name,
-                fmt=baseline.fmt,
-                metadata=baseline.metadata,
-            )
-            submitted[key] = int(body["id"])
-            state.mark("baselines", submitted)
-            out(f"submitted baseline {baseline.method_name} on {baseline.track} (submission {body['id']})")
-    state.mark("baselines_submitted")
+    def __init__(
+        self, config: EmbeddedConfig, state: State, out: Callable[[str], None], *, token: str | None = None
+    ) -> None:
+        self.config = config
+        self.state = state
+        self.out = out
+        self._token = token
+
+    @property
+    def submitted(self) -> dict[str, int]:
+        return {str(k): int(v) for k, v in dict(self.state.data.get("baselines", {})).items()}
+
+    @property
+    def done_ids(self) -> set[int]:
+        return {int(i) for i in self.state.data.get("baselines_done", [])}
+
+    @property
+    def pending(self) -> list[int]:
+        return sorted(set(self.submitted.values()) - self.done_ids)
+
+    @property
+    def finished(self) -> bool:
+        return self.state.done("baselines_submitted") and not self.pending
+
+    def _client(self) -> Any:
+        from app.client import ClientConfig, DrivebenchClient
+
+        if self._token is None:
+            # Not the admin's printed token (never stored): a short-lived one for this job.
+            from app.accounts.service import create_token, get_user_by_name
+
+            with _database(self.config) as database, database.session() as db:
+                admin = get_user_by_name(db, ADMIN_NAME)
+                self._token = create_token(db, admin, "drivebench-serve-baselines", lifetime_days=1).plaintext
+        return DrivebenchClient(ClientConfig(server=self.config.url, token=self._token))
+
+    def submit_all(self) -> None:
+        if self.state.done("baselines_submitted"):
+            return
+        baselines = find_baselines(self.config.benchmark_dir)
+        submitted = self.submitted
+        todo = [b for b in baselines if f"{b.track}:{b.method_name}" not in submitted]
+        if todo:
+            with self._client() as client:
+                for baseline in todo:
+                    body = client.submit(
+                        baseline.archive,
+                        track=baseline.track,
+                        method_name=baseline.method_name,
+                        fmt=baseline.fmt,
+                        metadata={**baseline.metadata, "baseline": "true"},
+                    )
+                    submitted[f"{baseline.track}:{baseline.method_name}"] = int(body["id"])
+                    self.state.mark("baselines", submitted)
+                    what = f"baseline {baseline.method_name} on {baseline.track}"
+                    self.out(f"submitted {what} (submission {body['id']})")
+        self.state.mark("baselines_submitted")
+
+    def publish_scored(self) -> None:
+        """Publish the pending baselines that are scored; give up on those that cannot be."""
+        pending = self.pending
+        if not pending:
+            return
+        done = self.done_ids
+        with self._client() as client:
+            for submission_id in pending:
+                status = str(client.status(submission_id).get("status"))
+                if status == "scored":
+                    client.publish(submission_id)
+                    self.out(f"baseline submission {submission_id} scored and published")
+                elif status in ("rejected", "failed", "cancelled", "withdrawn"):
+                    self.out(f"baseline submission {submission_id} ended {status}; not published")
+                else:
+                    continue
+                done.add(submission_id)
+                self.state.mark("baselines_done", sorted(done))
 
 
 def wait_for_health(url: str, api: Child, timeout_s: float, should_stop: Callable[[], bool]) -> bool:
@@ -568,9 +622,11 @@ def serve(config: EmbeddedConfig, out: Callable[[str], None] | None = None) -> i
                     return 130
                 emit(f"the API did not become healthy within {HEALTH_TIMEOUT_S:g} s; see {api.log_path}")
                 return 1
-            if credentials is not None:
-                state.data.setdefault("baselines", {})
-            submit_baselines(config, state, credentials["token"] if credentials else None, emit)
+            baselines = BaselinePublisher(
+                config, state, emit, token=credentials["token"] if credentials is not None else None
+            )
+            if not baselines.finished:
+                baselines.submit_all()
             emit(f"drivebench is running at {config.url}  (data in {config.data_dir}; Ctrl-C stops)")
             if credentials is not None:
                 emit("admin account created; these credentials are shown only once:")
@@ -578,8 +634,14 @@ def serve(config: EmbeddedConfig, out: Callable[[str], None] | None = None) -> i
                 emit(f"  password: {credentials['password']}")
                 emit(f"  api token: {credentials['token']}")
             broker_dir = config.data_dir / "broker"
-            last_prune = 0.0
+            last_prune = last_publish = 0.0
             while not stop_requested:
+                if not baselines.finished and time.monotonic() - last_publish > 1.0:
+                    last_publish = time.monotonic()
+                    try:
+                        baselines.publish_scored()
+                    except UserError as exc:  # the API restarting; try again next round
+                        emit(f"publishing baselines: {exc}")
                 exited = supervisor.poll()
                 if api in exited and api.fast_exits >= MAX_FAST_API_EXITS:
                     emit(f"the API keeps exiting; giving up (see {api.log_path})")
