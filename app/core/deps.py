@@ -1,7 +1,9 @@
 """Request-scoped dependencies shared by every domain: settings, the DB session, the task buffer.
 
 `get_db` is the one place a request commits: the endpoint runs, then the session commits (or rolls
-back on any exception) and only after a successful commit are the buffered tasks published. It is
+back on any exception) and only after a successful commit are the buffered tasks published. An
+expected error (`HTTPError`) may carry audit rows (a refused upload's rule event): they are stored
+in a transaction of their own after the rollback. It is
 declared with `scope="function"`, so the commit happens before the response is sent: a client never
 sees 202 for a row that was not committed.
 
@@ -13,6 +15,7 @@ from a WAL snapshot without blocking anyone.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterator
 from typing import Annotated
 
@@ -20,10 +23,12 @@ from fastapi import Depends, Request
 from sqlalchemy.orm import Session
 
 from app.core.db import Database, lock_for_write
+from app.core.errors import HTTPError
 from app.core.queue import TaskBuffer, TaskQueue
 from app.core.settings import Settings
 
 SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
+log = logging.getLogger(__name__)
 
 
 def get_settings_dep(request: Request) -> Settings:
@@ -51,6 +56,11 @@ def get_db(request: Request) -> Iterator[Session]:
             lock_for_write(db)
         yield db
         db.commit()
+    except HTTPError as exc:
+        db.rollback()
+        tasks.discard()
+        _persist_audit(db, exc)
+        raise
     except BaseException:
         db.rollback()
         tasks.discard()
@@ -59,6 +69,18 @@ def get_db(request: Request) -> Iterator[Session]:
         tasks.flush(get_queue(request))
     finally:
         db.close()
+
+
+def _persist_audit(db: Session, exc: HTTPError) -> None:
+    """Store an expected error's audit rows in a transaction of their own (best effort)."""
+    if not exc.audit:
+        return
+    try:
+        db.add_all(exc.audit)
+        db.commit()
+    except Exception:
+        db.rollback()
+        log.exception("could not record the audit rows of a refused request")
 
 
 SessionDep = Annotated[Session, Depends(get_db, scope="function")]

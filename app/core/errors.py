@@ -32,6 +32,9 @@ class HTTPError(UserError):
         self.headers = dict(headers or {})
         if code is not None:
             self.code = code
+        # Audit rows (ORM objects) to persist although the request's transaction is rolled back,
+        # e.g. the rule event of a refused upload; the request session dependency stores them.
+        self.audit: list[object] = []
 
 
 class BadRequest(HTTPError):

@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 
-from app.models import SubmissionStatus, Track, User
+from app.models import RuleEvent, SubmissionStatus, Track, User
 from app.submissions.exceptions import QuotaExceeded
 from app.submissions.repository import QUOTA_STATUSES, SubmissionRepository
 
@@ -99,12 +99,18 @@ def check_and_reserve(repo: SubmissionRepository, user: User, track: Track, now:
             reasons.append(f"{track.max_rejected_per_day} rejected uploads per 24 h")
         if not reasons:
             reasons.append(f"one submission every {track.min_gap_s:g} s")
-        raise QuotaExceeded(
+        error = QuotaExceeded(
             f"track {track.name!r} allows {' and '.join(reasons)}; next submission allowed at "
             f"{status.next_allowed_at:%Y-%m-%d %H:%M:%S} UTC",
             retry_after_s=wait_s,
             headers=status.headers(),
         )
+        error.audit.append(
+            RuleEvent(
+                user_id=user.id, track_id=track.id, kind="quota_refused", detail=error.detail, created_at=now
+            )
+        )
+        raise error
     counter.accepted_total += 1
     counter.last_accepted_at = now
     return QuotaStatus(

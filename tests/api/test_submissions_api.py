@@ -333,3 +333,25 @@ def test_admin_rescore_queues_only_entries_without_current_results(
     assert forced.json() == {"queued": [sub_id]}
     assert queued_tasks(broker) == [("scoring.score_submission", [sub_id])]
     assert client.get(f"/api/v1/submissions/{sub_id}", headers=alice).json()["status"] == "queued"
+
+
+def test_quota_refusal_is_429_with_retry_after_and_is_recorded(client: Any, setup: Any, broker: Any) -> None:
+    from sqlalchemy import update
+
+    from app.models import RuleEvent, Track
+
+    db, alice, _ = setup
+    db.execute(update(Track).values(max_per_day=1, min_gap_s=None))
+    db.commit()
+    assert upload(client, alice, trajectory_archive()).status_code == 202
+    refused = upload(client, alice, trajectory_archive())
+    assert refused.status_code == 429
+    assert refused.json()["error"] == "quota_exceeded"
+    assert "1 submissions per 24 h" in refused.json()["detail"]
+    assert 86_000 < int(refused.headers["Retry-After"]) <= 86_400
+    assert refused.headers["X-Quota-Remaining-Day"] == "0"
+    quota = client.get("/api/v1/tracks/odometry/quota", headers=alice).json()
+    assert quota["remaining_day"] == 0 and quota["next_allowed_at"] is not None
+    assert _count_submissions(db) == 1 and len(queued_tasks(broker)) == 1
+    kinds = db.scalars(select(RuleEvent.kind).order_by(RuleEvent.id)).all()
+    assert kinds == ["accepted", "quota_refused"]
