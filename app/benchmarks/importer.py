@@ -13,7 +13,9 @@ Which file belongs to which session (files are searched recursively under RAW):
   Kalibr camchain and an IMU yaml).
 
 Pose files: rows `time x y z qx qy qz qw`, separated by spaces or commas; `#` comments and one
-header line are skipped. The time unit is detected from the values (`detect_time_unit`): epoch
+header line are skipped. The authors' internal order `qw qx qy qz` is recognised too
+(`detect_quaternion_order`: only the right reading makes the pseudo-camera's z axis point up).
+The time unit is detected from the values (`detect_time_unit`): epoch
 magnitudes (≥1e17 ns, ≥1e14 µs, ≥1e11 ms, ≥1e8 s), otherwise from the median step of a 10–40 Hz
 stream. Times are converted to int64 ns exactly (decimal arithmetic, never through float).
 
@@ -23,7 +25,8 @@ the bag's `/tf0` camera poses `T_EC` re-based on the first (`T_EC(t0)⁻¹ · T_
 `image_timestamps.txt` = header stamps of `/cam0/image_raw` (else the encoder reference's, else the
 lidar reference's times); `imu.txt` (when the bag has `/imu0`): `t wx wy wz ax ay az` (rad/s,
 m/s², IMU frame); `calibration.yaml` from the calibration files — our own schema, or Kalibr's
-`cam0` (`T_cam_imu`, intrinsics, distortion) and IMU noise keys; anything missing (DRIVE files do
+`cam0` (`T_cam_imu`, intrinsics, distortion) and IMU noise keys, or a maplab sensor yaml's
+`sigmas`; anything missing (DRIVE files do
 not state T_VC or the wheel geometry) is filled with the nominal CAD values and reported as a warning.
 
 Splits: a location with two or more lidar sessions gets a mapping session (`train`): the paper's
@@ -169,6 +172,35 @@ def detect_time_unit(values: list[Decimal]) -> str:
     return "ns"
 
 
+def detect_quaternion_order(path: Path, quats: list[list[str]]) -> str:
+    """'xyzw' (TUM, as the DRIVE site documents) or 'wxyz' (the authors' internal format).
+
+    The files hold camera poses in a gravity-aligned world (W_L, Cp(t0)) of a planar robot, so in
+    the right reading the pseudo-camera's z axis, R_WC · R_C_Cp · e_z, points up; in the wrong one
+    it does not. The reading with the larger median up-component wins if it is clearly up.
+    """
+    from app.scoring.geometry import R_C_CP, quat_to_matrix
+
+    try:
+        q = np.array(quats[:: max(len(quats) // 500, 1)], dtype=np.float64)
+    except ValueError:
+        raise ImportFailed(f"{path}: quaternion columns are not numbers") from None
+    norm = np.linalg.norm(q, axis=1, keepdims=True)
+    usable = (norm[:, 0] > 0.0) & np.all(np.isfinite(q), axis=1)  # the scorer reports the others
+    if not np.any(usable):
+        raise ImportFailed(f"{path}: no usable quaternion")
+    q = q[usable] / norm[usable]
+    readings = {"xyzw": q, "wxyz": q[:, [1, 2, 3, 0]]}
+    up = {k: float(np.median((quat_to_matrix(v) @ R_C_CP)[:, 2, 2])) for k, v in readings.items()}
+    best = max(up, key=lambda k: up[k])
+    if up[best] < np.cos(np.radians(30.0)):
+        raise ImportFailed(
+            f"{path}: cannot tell the quaternion order: in neither reading (qx qy qz qw or qw qx qy qz) "
+            "does the pseudo-camera's z axis point up"
+        )
+    return best
+
+
 def _is_number(token: str) -> bool:
     try:
         Decimal(token)
@@ -204,13 +236,15 @@ def read_pose_file(path: Path) -> Trajectory:
         raise ImportFailed(f"{path}: line {bad}: time is not a number") from None
     unit = detect_time_unit(times)
     scale = _UNITS_NS[unit]
+    order = detect_quaternion_order(path, [tokens[4:] for _, tokens in rows])
     lines = [""] * (rows[-1][0])
     for (number, tokens), t in zip(rows, times, strict=True):
         ns = t * scale
         if ns != ns.to_integral_value():
             ns = ns.quantize(Decimal(1))  # finer than 1 ns cannot be represented; round
         whole, frac = divmod(int(ns), 10**9)
-        lines[number - 1] = f"{whole}.{frac:09d} " + " ".join(tokens[1:])
+        quat = tokens[4:] if order == "xyzw" else [*tokens[5:], tokens[4]]
+        lines[number - 1] = f"{whole}.{frac:09d} " + " ".join(tokens[1:4] + quat)
     try:
         traj: Trajectory = parse_trajectory("\n".join(lines) + "\n", "tum", source=str(path))
     except ScoringError as exc:
@@ -375,6 +409,15 @@ def calibration_from_files(paths: list[Path]) -> tuple[CalibrationSpec, list[str
         imu_keys += ("gyroscope_noise_density", "gyroscope_random_walk")
         imu0 = data.get("imu0")
         imu_src: dict[str, Any] = imu0 if isinstance(imu0, dict) else data
+        sigmas = data.get("sigmas")
+        if isinstance(sigmas, dict):  # maplab / ROVIOLI sensor yaml (the authors' configs)
+            imu_src = {
+                "accelerometer_noise_density": sigmas.get("acc_noise_density"),
+                "accelerometer_random_walk": sigmas.get("acc_bias_random_walk_noise_density"),
+                "gyroscope_noise_density": sigmas.get("gyro_noise_density"),
+                "gyroscope_random_walk": sigmas.get("gyro_bias_random_walk_noise_density"),
+            }
+            imu_src = {k: v for k, v in imu_src.items() if v is not None}
         if all(k in imu_src for k in imu_keys):
             imu = {k: float(imu_src[k]) for k in imu_keys}
             if "update_rate" in imu_src:

@@ -24,6 +24,7 @@ from app.scoring.geometry import T_C_CP
 from app.scoring.trajectory import Trajectory
 
 T_E_C0 = np.array([[0.0, -1.0, 0.0, 3.0], [1.0, 0.0, 0.0, -2.0], [0.0, 0.0, 1.0, 0.5], [0.0, 0.0, 0.0, 1.0]])
+FORWARD = "-0.5 0.5 -0.5 0.5"  # qx qy qz qw of a camera looking along +x of a z-up world
 A = "B2_F1/2018-09-21_14-46-46"
 D = "B2_F1/2018-09-28_15-54-50"
 C = "B6_B1/2018-08-03_10-00-00"
@@ -267,7 +268,7 @@ def test_pose_file_with_a_wrong_column_count_names_file_and_line(tmp_path: Path)
 
 def test_pose_file_errors_from_the_scorer_name_the_line(tmp_path: Path) -> None:
     path = tmp_path / "p_T_Wl_C.txt"
-    path.write_text("1537512406.1 0 0 0 0 0 0 1\n1537512406.2 0 0 0 0 0 0 0\n")
+    path.write_text(f"1537512406.1 0 0 0 {FORWARD}\n1537512406.2 0 0 0 0 0 0 0\n")
     with pytest.raises(ImportFailed, match=r"p_T_Wl_C\.txt:2: zero quaternion"):
         read_pose_file(path)
 
@@ -291,7 +292,28 @@ def test_session_without_odometry_is_refused(tmp_path: Path) -> None:
     raw = tmp_path / "raw"
     raw.mkdir()
     (raw / "B2_F1_2018-09-21_14-46-46_T_Wl_C.txt").write_text(
-        "1537512406.1 0 0 0 0 0 0 1\n1537512406.2 1 0 0 0 0 0 1\n"
+        f"1537512406.1 0 0 0 {FORWARD}\n1537512406.2 1 0 0 {FORWARD}\n"
     )
     with pytest.raises(ImportFailed, match=r"session B2_F1/2018-09-21_14-46-46: no wheel odometry"):
         import_drive(raw, tmp_path / "out")
+
+
+def test_the_authors_internal_order_qw_first_is_recognised(raw: dict[str, Any], tmp_path: Path) -> None:
+    sim = raw["sims"][D]
+    traj = Trajectory.from_poses(sim.t_ns, sim.groundtruth)
+    lines = [
+        " ".join([str(t // 1000), *(repr(v) for v in p), repr(q[3]), repr(q[0]), repr(q[1]), repr(q[2])])
+        for t, p, q in zip(sim.t_ns.tolist(), traj.positions.tolist(), traj.quat_xyzw.tolist(), strict=True)
+    ]
+    path = tmp_path / "pose_2018-09-28_15-54-50_T_Wl_C.txt"
+    path.write_text("\n".join(lines) + "\n")
+    read = read_pose_file(path)
+    np.testing.assert_array_equal(read.t_ns, sim.t_ns // 1000 * 1000)
+    np.testing.assert_allclose(read.poses(), sim.groundtruth, atol=1e-12)
+
+
+def test_poses_that_are_not_gravity_aligned_in_either_order_are_refused(tmp_path: Path) -> None:
+    path = tmp_path / "x_T_Wl_C.txt"
+    path.write_text("1537512406.1 0 0 0 0 0 0 1\n1537512406.2 1 0 0 0 0 0 1\n")  # camera z (forward) up
+    with pytest.raises(ImportFailed, match="cannot tell the quaternion order"):
+        read_pose_file(path)

@@ -4,8 +4,10 @@
   ground, looking forward and pitched 3° down.
 - Fisheye: 640 × 480 px, 166.5° field of view, Kalibr pinhole-equidistant intrinsics of the
   ZR300 class, images saved at 10 Hz.
-- IMU noise: the BMI055 data-sheet densities (accelerometer 150 µg/√Hz, gyroscope 0.014 °/s/√Hz)
-  and random walks typical of Allan-variance fits of this class.
+- IMU noise: the BMI055 data-sheet densities (accelerometer 150 µg/√Hz = 1.47e-3 m/s²/√Hz,
+  gyroscope 0.014 °/s/√Hz = 2.44e-4 rad/s/√Hz) and bias random walks 8e-5 m/s³/√Hz, 7e-7
+  rad/s²/√Hz — the nominal figures behind the authors' ROVIOLI config `imu-realsense-zr300.yaml`
+  (which inflates them ×5 for the estimator).
 - T_C_I: IMU triad a few millimetres from the fisheye, axes nearly aligned.
 - Wheels: base 0.50 m, radius 0.10 m, 4096 ticks per revolution (1024-line quadrature), 100 Hz.
 """
@@ -65,9 +67,9 @@ def nominal_calibration() -> CalibrationSpec:
         ),
         imu=ImuSpec(
             accelerometer_noise_density=150e-6 * G,
-            accelerometer_random_walk=4.0e-4,
+            accelerometer_random_walk=8.0e-5,
             gyroscope_noise_density=float(np.radians(0.014)),
-            gyroscope_random_walk=2.7e-5,
+            gyroscope_random_walk=7.0e-7,
         ),
         wheels=WheelSpec(
             wheel_base_m=WHEELS.wheel_base_m,
