@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from app.scoring.errors import AlignmentError
-from app.scoring.geometry import quat_from_matrix, quat_multiply, quat_to_matrix
+from app.scoring.geometry import cm_quat_multiply, quat_from_matrix, quat_multiply, quat_to_matrix
 from app.scoring.options import Alignment
 from app.scoring.trajectory import FloatArray
 
@@ -46,6 +46,14 @@ class AlignmentResult:
             return positions, quat_xyzw
         p = self.scale * (positions @ self.rotation.T) + self.translation
         q = quat_multiply(np.broadcast_to(self.quat_xyzw, quat_xyzw.shape), quat_xyzw)
+        return p, q
+
+    def apply_cm(self, positions: FloatArray, quat: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """`apply` on component-major (3, N) positions and (4, N) quaternions."""
+        if self.method is Alignment.NONE:
+            return positions, quat
+        p = (self.scale * self.rotation) @ positions + self.translation[:, None]
+        q = cm_quat_multiply(self.quat_xyzw[:, None], quat)
         return p, q
 
     def to_dict(self) -> dict[str, object]:

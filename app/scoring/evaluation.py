@@ -36,7 +36,8 @@ from app.scoring.trajectory import FloatArray, IntArray, Trajectory
 
 @dataclass(frozen=True, eq=False)
 class PoseSeries:
-    """Per matched pose (M,): reference time (ns), reference and aligned estimate positions (M, 3),
+    """Per matched pose (M,): reference time (ns), reference and aligned estimate positions (M, 3)
+    (transposed views of the scorer's (3, M) arrays),
     ATE translation (m) and rotation (deg), reference path distance from the first match (m)."""
 
     t_ns: IntArray
@@ -95,11 +96,16 @@ def evaluate_trajectory(
         seconds_to_ns(options.offset_s),
     )
     ri, ei = match.ref_index, match.est_index
-    ref_p, ref_q, ref_t = ref.positions[ri], ref.quat_xyzw[ri], ref.t_ns[ri]
-    est_p_raw, est_q_raw, est_t = est.positions[ei], est.quat_xyzw[ei], est.t_ns[ei]
+    # Component-major (3, M) / (4, M) arrays from here on (see app.scoring.metrics).
+    ref_p = np.take(ref.positions.T, ri, axis=1)
+    ref_q = np.take(ref.quat_xyzw.T, ri, axis=1)
+    est_p_raw = np.take(est.positions.T, ei, axis=1)
+    est_q_raw = np.take(est.quat_xyzw.T, ei, axis=1)
+    ref_t, est_t = ref.t_ns[ri], est.t_ns[ei]
 
-    alignment = fit_alignment(options.align, ref_p, est_p_raw, ref_q, est_q_raw)
-    est_p, est_q = alignment.apply(est_p_raw, est_q_raw)
+    alignment = fit_alignment(options.align, ref_p.T, est_p_raw.T, ref_q[:, :1].T, est_q_raw[:, :1].T)
+    est_p, est_q = alignment.apply_cm(est_p_raw, est_q_raw)
+    del est_p_raw, est_q_raw
 
     ate_t, ate_r = ate_errors(ref_p, ref_q, est_p, est_q)
 
@@ -118,8 +124,8 @@ def evaluate_trajectory(
         unit=options.rpe_unit,
         pairs=options.rpe_pairs,
     )
-    drift_result = drift(options.drift_lengths_m, ref_p, ref_q, est_p, est_q)
     distance = accumulated_distances(ref_p)
+    drift_result = drift(options.drift_lengths_m, ref_p, ref_q, est_p, est_q, distance)
 
     return TrajectoryEvaluation(
         scorer_version=SCORER_VERSION,
@@ -135,7 +141,7 @@ def evaluate_trajectory(
         drift=drift_result,
         length_ref_m=float(distance[-1]),
         length_est_m=path_length_m(est_p),
-        series=PoseSeries(ref_t, ref_p, est_p, ate_t, ate_r, distance),
+        series=PoseSeries(ref_t, ref_p.T, est_p.T, ate_t, ate_r, distance),
     )
 
 

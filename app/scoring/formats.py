@@ -88,11 +88,12 @@ class _FastPathMiss(Exception):
 
 @dataclass(frozen=True)
 class _Table:
-    """Parsed rows before validation: time tokens (or None) and the (N, C) float columns."""
+    """Parsed rows before validation: time text (or exact times) and the (N, C) float columns."""
 
     time_tokens: list[str] | None
     values: FloatArray
-    lines: list[int] | None  # 1-based file line of each row, when known
+    lines: list[int]  # 1-based file line of each row
+    t_ns: IntArray | None = None  # exact times when the fast path already converted them
 
 
 def as_format(fmt: TrajectoryFormat | str) -> TrajectoryFormat:
@@ -205,70 +206,137 @@ def _is_finite_number(token: str) -> bool:
 # Tokenising: fast vectorised path and the line-by-line reference path
 
 
-def _strip_comments(text: str) -> str:
-    """Drop `#` to end of line; cheap when there are only a few comments (the usual header)."""
-    count = text.count("#")
+_MAX_SPLICED_COMMENTS = 64
+_FIRST_TOKEN = re.compile(rb"\S+")
+_LINE_FIRST_TOKEN = re.compile(rb"\n(\S+)")
+_EUROC_HEADER = re.compile(rb"\A(\s*)(?![nN][aA][nN]|[iI][nN][fF])[A-Za-z_][^\n]*")
+
+
+def _strip_comments(data: bytes) -> bytes:
+    """Drop `#` to end of line (keeping the newline, so line numbers stay); cheap for a few comments."""
+    count = data.count(b"#")
     if count == 0:
-        return text
-    if count > 64:
-        return re.sub(r"#[^\n]*", "", text)
-    pieces: list[str] = []
+        return data
+    if count > _MAX_SPLICED_COMMENTS:
+        return re.sub(rb"#[^\n]*", b"", data)
+    pieces: list[bytes] = []
     pos = 0
     while True:
-        hash_at = text.find("#", pos)
+        hash_at = data.find(b"#", pos)
         if hash_at < 0:
-            pieces.append(text[pos:])
+            pieces.append(data[pos:])
             break
-        pieces.append(text[pos:hash_at])
-        end = text.find("\n", hash_at)
+        pieces.append(data[pos:hash_at])
+        end = data.find(b"\n", hash_at)
         if end < 0:
             break
         pos = end
-    return "".join(pieces)
+    return b"".join(pieces)
 
 
-_STRUCTURE_CACHE: dict[int, re.Pattern[str]] = {}
+def _fast_table(data: bytes, layout: _Layout) -> _Table:
+    """Vectorised parse of well-formed files; `_FastPathMiss` for anything else.
 
-
-def _structure_regex(columns: int) -> re.Pattern[str]:
-    """Matches a line of exactly `columns` whitespace-separated tokens, capturing the first."""
-    pattern = _STRUCTURE_CACHE.get(columns)
-    if pattern is None:
-        pattern = re.compile(
-            r"^[ \t\r\f\v]*(\S+)(?:[ \t\r\f\v]+\S+){" + str(columns - 1) + r"}[ \t\r\f\v]*$", re.M
-        )
-        _STRUCTURE_CACHE[columns] = pattern
-    return pattern
-
-
-_EUROC_HEADER = re.compile(r"\A[ \t]*(?![nN][aA][nN]|[iI][nN][fF])[A-Za-z_][^\n]*\n?")
-
-
-def _fast_table(text: str, layout: _Layout) -> _Table:
-    body = _strip_comments(text)
+    Every newline is turned into a NaN marker (" nan\n") before one `np.fromstring` pass, so the
+    markers give the number of tokens on every file line; files that contain NaN or inf text are
+    left to the line parser. The time column's text comes from one regex pass and is converted to
+    integers exactly (`_exact_time_ints`).
+    """
+    body = _strip_comments(data)
     if layout.comma:
-        body = _EUROC_HEADER.sub("", body, count=1).replace(",", " ")
-    columns = layout.min_columns
-    if not layout.exact_columns:
-        first = re.search(r"^[ \t\r]*\S[^\n]*", body, re.M)
-        if first is None:
-            raise _FastPathMiss
-        columns = len(first.group(0).split())
-        if columns < layout.min_columns:
-            raise _FastPathMiss
-    first_tokens = _structure_regex(columns).findall(body)
+        body = body.replace(b",", b" ")
+        header = _EUROC_HEADER.match(body)
+        if header is not None:
+            body = header.group(1) + body[header.end() :]
+    if any(letter in body for letter in (b"n", b"N", b"i", b"I")):
+        raise _FastPathMiss
+    marked = body.replace(b"\n", b" nan\n") + b" nan"
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         try:
-            flat = np.fromstring(body, dtype=np.float64, sep=" ")
+            flat = np.fromstring(marked, dtype=np.float64, sep=" ")
         except (ValueError, DeprecationWarning):
             raise _FastPathMiss from None
-    # Every token was a number, and every line with content had exactly `columns` tokens: the
-    # matched lines hold columns * len(first_tokens) numbers and no other number exists.
-    if len(first_tokens) == 0 or flat.size != columns * len(first_tokens):
+    del marked
+    is_marker = np.isnan(flat)
+    markers = np.flatnonzero(is_marker)
+    counts = np.diff(markers, prepend=-1) - 1  # tokens on file line k + 1
+    content = np.flatnonzero(counts)
+    if content.size == 0:
         raise _FastPathMiss
-    values = flat.reshape(len(first_tokens), columns)
-    return _Table(first_tokens if layout.time_digits is not None else None, values, None)
+    columns = layout.min_columns if layout.exact_columns else int(counts[content[0]])
+    if columns < layout.min_columns or np.any(counts[content] != columns):
+        raise _FastPathMiss  # the line parser names the line and the problem
+    values = flat[~is_marker].reshape(content.size, columns)
+    lines = (content + 1).tolist()
+    if layout.time_digits is None:
+        return _Table(None, values, lines)
+    tokens: list[bytes] = _LINE_FIRST_TOKEN.findall(body)
+    first = _FIRST_TOKEN.match(body)
+    if first is not None:
+        tokens.insert(0, first.group())
+    if len(tokens) != content.size:
+        raise _FastPathMiss  # a line starts with whitespace
+    t_ns = _exact_time_ints(tokens, layout.time_digits)
+    if t_ns is None:
+        return _Table([token.decode("ascii") for token in tokens], values, lines)
+    return _Table(None, values, lines, t_ns)
+
+
+def _exact_time_ints(tokens: list[bytes], digits: int) -> IntArray | None:
+    """Plain unsigned decimals (digits, at most one point, at most `digits` decimals) -> exact int64
+    of value * 10^digits, vectorised on the bytes; None when some token needs the general path.
+
+    Tokens are grouped by (length, position of the point) — one group for fixed-format files — and
+    each group's integer and fraction digits are cut out as byte columns and cast to int64.
+    """
+    S = np.array(tokens, dtype="S")
+    width = S.dtype.itemsize
+    if S.size == 0 or width > 40:
+        return None
+    M = S.view(np.uint8).reshape(-1, width)
+    length = np.strings.str_len(S)
+    dot = np.strings.find(S, b".")
+    key = length * 64 + (dot + 1)
+    groups = [int(key[0])] if bool(np.all(key == key[0])) else np.unique(key).tolist()
+    if len(groups) > 64:
+        return None
+    scale = 10**digits
+    out = np.empty(S.size, dtype=np.int64)
+    for group in groups:
+        rows: NDArray[np.intp] | slice = slice(None) if len(groups) == 1 else np.flatnonzero(key == group)
+        size, point = divmod(group, 64)
+        point -= 1  # -1: no point
+        n_int = size if point < 0 else point
+        n_frac = 0 if point < 0 else size - point - 1
+        if n_int == 0 or n_int > 19 or n_frac > digits:
+            return None  # ".5", beyond int64, or finer than a nanosecond (rounding: general path)
+        block = M[rows, :size]
+        digits_only = np.delete(block, point, axis=1) if point >= 0 else block
+        if not bool(np.all((digits_only >= 48) & (digits_only <= 57))):
+            return None  # signs, exponents, underscores, several points
+        whole = _horner(block, 0, min(n_int, 18))
+        if n_int == 19:  # the 19th digit may overflow int64: check before the last step
+            last = block[:, 18].astype(np.int64) - 48
+            if np.any(whole > (np.iinfo(np.int64).max - last) // 10):
+                return None
+            whole = whole * 10 + last
+        if np.any(whole > np.iinfo(np.int64).max // scale - 1):
+            return None
+        value = whole * scale
+        if n_frac:
+            value += _horner(block, point + 1, size) * 10 ** (digits - n_frac)
+        out[rows] = value
+    return out
+
+
+def _horner(block: NDArray[np.uint8], start: int, stop: int) -> IntArray:
+    """Decimal digits in byte columns start..stop-1 (validated) -> int64, one column at a time
+    (much faster than numpy's bytes -> int cast, which parses each string in Python)."""
+    value = np.zeros(block.shape[0], dtype=np.int64)
+    for c in range(start, stop):
+        value = value * 10 + (block[:, c] - 48)
+    return value
 
 
 def _content_lines(text: str, layout: _Layout) -> list[tuple[int, list[str]]]:
@@ -402,23 +470,23 @@ def _build(table: _Table, layout: _Layout, times_ns: IntArray | None) -> Traject
         positions = values[:, list(layout.position_cols)]
         quat = _kitti_rotations(values)
     else:
-        assert table.time_tokens is not None
-        t_ns = _decimal_tokens_to_int(table.time_tokens, layout.time_digits, layout.time_unit)
+        if table.t_ns is not None:
+            t_ns = table.t_ns
+        else:
+            assert table.time_tokens is not None
+            t_ns = _decimal_tokens_to_int(table.time_tokens, layout.time_digits, layout.time_unit)
         positions = values[:, list(layout.position_cols)]
         quat = _normalised_quaternions(values[:, list(layout.quat_cols_xyzw)])
     _check_times(t_ns, layout)
     return Trajectory.create(t_ns, positions, quat)
 
 
-def _line_of(problem: _Problem, table: _Table | None, text: str, layout: _Layout) -> int | None:
+def _line_of(problem: _Problem, table: _Table | None) -> int | None:
     if problem.line is not None:
         return problem.line
-    if problem.row is None:
+    if problem.row is None or table is None:
         return None
-    lines = table.lines if table is not None and table.lines is not None else None
-    if lines is None:
-        lines = [number for number, _ in _content_lines(text, layout)]
-    return lines[problem.row] if problem.row < len(lines) else None
+    return table.lines[problem.row] if problem.row < len(table.lines) else None
 
 
 def _decode(data: str | bytes, source: str) -> str:
@@ -444,23 +512,31 @@ def parse_trajectory(
     ignored otherwise. Raises `InvalidTrajectoryFile(source, problem, line)` for any bad input.
     """
     layout = _LAYOUTS[as_format(fmt)]
-    text = _decode(text, source)
-    if "\x00" in text:
-        raise InvalidTrajectoryFile(
-            source,
-            "binary data (NUL byte), not a text trajectory file",
-            text.count("\n", 0, text.index("\x00")) + 1,
-        )
+    data: bytes | None
+    if isinstance(text, str):
+        try:
+            data = text.encode("utf-8")
+        except UnicodeEncodeError:  # lone surrogates: only the line parser can say where
+            data = None
+    else:
+        data = bytes(text)
+    if data is not None and b"\x00" in data:
+        line = data.count(b"\n", 0, data.index(b"\x00")) + 1
+        raise InvalidTrajectoryFile(source, "binary data (NUL byte), not a text trajectory file", line)
+    if isinstance(text, str) and "\x00" in text:
+        line = text.count("\n", 0, text.index("\x00")) + 1
+        raise InvalidTrajectoryFile(source, "binary data (NUL byte), not a text trajectory file", line)
     table: _Table | None = None
     try:
         try:
-            table = _fast_table(text, layout)
-            return _build(table, layout, times_ns)
+            if data is None:
+                raise _FastPathMiss
+            table = _fast_table(data, layout)
         except _FastPathMiss:
-            table = _slow_table(text, layout)
-            return _build(table, layout, times_ns)
+            table = _slow_table(text if isinstance(text, str) else _decode(text, source), layout)
+        return _build(table, layout, times_ns)
     except _Problem as problem:
-        raise InvalidTrajectoryFile(source, problem.problem, _line_of(problem, table, text, layout)) from None
+        raise InvalidTrajectoryFile(source, problem.problem, _line_of(problem, table)) from None
 
 
 def read_trajectory(

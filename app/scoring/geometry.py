@@ -133,3 +133,56 @@ def quat_angle_rad(q: FloatArray) -> FloatArray:
 def quat_from_matrix(rotation: FloatArray) -> FloatArray:
     """One (3, 3) rotation -> (4,) quaternion (x, y, z, w)."""
     return np.asarray(Rotation.from_matrix(rotation).as_quat(), dtype=np.float64)
+
+
+# The same operations on component-major arrays: quaternions (4, N) with rows x, y, z, w and
+# vectors (3, N). Each row is contiguous, so every product runs at full memory speed; the metrics
+# over 10^6 poses use these (the (N, 4) forms above stride through memory and are ~4x slower).
+
+
+def cm_quat_multiply(a: FloatArray, b: FloatArray) -> FloatArray:
+    """(4, N) ⊗ (4, N) -> (4, N); either side may be (4, 1) (one rotation for all)."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.stack(
+        (
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        )
+    )
+
+
+def cm_quat_conjugate(q: FloatArray) -> FloatArray:
+    """(4, N) -> (4, N) inverse rotations."""
+    return np.stack((-q[0], -q[1], -q[2], q[3]))
+
+
+def cm_quat_rotate(q: FloatArray, v: FloatArray) -> FloatArray:
+    """Rotate (3, N) vectors by (4, N) unit quaternions."""
+    ux, uy, uz, w = q
+    vx, vy, vz = v
+    cx = 2.0 * (uy * vz - uz * vy)
+    cy = 2.0 * (uz * vx - ux * vz)
+    cz = 2.0 * (ux * vy - uy * vx)
+    return np.stack(
+        (
+            vx + w * cx + (uy * cz - uz * cy),
+            vy + w * cy + (uz * cx - ux * cz),
+            vz + w * cz + (ux * cy - uy * cx),
+        )
+    )
+
+
+def cm_relative_angle_rad(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Geodesic angle of a⁻¹ ⊗ b for (4, N) unit quaternions, computed from both parts of the
+    product (2 atan2(|v|, |w|)), so small angles keep full relative precision."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    # a⁻¹ ⊗ b = (aw b_v − bw a_v − a_v × b_v,  aw bw + a_v · b_v)
+    vx = aw * bx - bw * ax - (ay * bz - az * by)
+    vy = aw * by - bw * ay - (az * bx - ax * bz)
+    vz = aw * bz - bw * az - (ax * by - ay * bx)
+    w = aw * bw + ax * bx + ay * by + az * bz
+    return 2.0 * np.arctan2(np.sqrt(vx * vx + vy * vy + vz * vz), np.abs(w))

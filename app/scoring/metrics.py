@@ -1,7 +1,9 @@
 """Error statistics, ATE, RPE pairing and errors, KITTI drift (DESIGN.md §4.4–4.7).
 
-Inputs are matched, aligned arrays (row k of the reference goes with row k of the estimate):
-positions (N, 3) metres, orientations (N, 4) unit quaternions (x, y, z, w), times (N,) int64 ns.
+Inputs are matched, aligned arrays in component-major layout (column k of the reference goes with
+column k of the estimate): positions (3, N) metres, orientations (4, N) unit quaternions with rows
+x, y, z, w, times (N,) int64 ns. Component-major rows are contiguous, which makes the batched
+quaternion products several times faster than on (N, 4) rows.
 Relative errors follow Sturm et al. / evo: `E_ij = (Q_i⁻¹ Q_j)⁻¹ (P_i⁻¹ P_j)`, Q the reference and
 P the estimate; they are composed as quaternions (cheaper than 4x4 matrices, same result to
 rounding), and ‖trans(E_ij)‖ = ‖trans(P_i⁻¹ P_j) − trans(Q_i⁻¹ Q_j)‖ because rotations keep lengths.
@@ -16,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.scoring.errors import MetricError
-from app.scoring.geometry import quat_angle_rad, quat_conjugate, quat_multiply, quat_rotate
+from app.scoring.geometry import cm_quat_conjugate, cm_quat_multiply, cm_quat_rotate, cm_relative_angle_rad
 from app.scoring.options import RpePairs, RpeUnit
 from app.scoring.trajectory import FloatArray, IntArray
 
@@ -77,10 +79,11 @@ class Stats:
 
 
 def accumulated_distances(positions: FloatArray) -> FloatArray:
-    """(N, 3) -> (N,) path length from the first position, metres (evo's `accumulated_distances`)."""
-    if positions.shape[0] == 0:
+    """(3, N) -> (N,) path length from the first position, metres (evo's `accumulated_distances`)."""
+    if positions.shape[1] == 0:
         return np.zeros(0)
-    steps = np.sqrt(np.einsum("ij,ij->i", np.diff(positions, axis=0), np.diff(positions, axis=0)))
+    d = np.diff(positions, axis=1)
+    steps = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
     return np.concatenate(([0.0], np.cumsum(steps)))
 
 
@@ -97,9 +100,9 @@ def ate_errors(
     ref_positions: FloatArray, ref_quat: FloatArray, est_positions: FloatArray, est_quat: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
     """Per-pose ATE on aligned poses: translation ‖p_ref − p_est‖ (m), rotation angle(R_refᵀ R_est) (deg)."""
-    diff = ref_positions - est_positions
-    trans = np.sqrt(np.einsum("ij,ij->i", diff, diff))
-    rot = np.degrees(quat_angle_rad(quat_multiply(quat_conjugate(ref_quat), est_quat)))
+    d = ref_positions - est_positions
+    trans = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    rot = np.degrees(cm_relative_angle_rad(ref_quat, est_quat))
     return trans, rot
 
 
@@ -168,7 +171,7 @@ def rpe_pairs(
     """Index pairs (i, j), i < j, into the matched poses, separations measured on the given
     times / positions (reference or estimate). Frames: j = i + Δ; s and m: see DESIGN.md §4.5."""
     unit, pairs = RpeUnit(unit), RpePairs(pairs)
-    n = t_ns.shape[0]
+    n = t_ns.shape[0]  # positions: (3, N)
     empty = np.zeros(0, dtype=np.intp)
     if n < 2:
         return empty, empty
@@ -213,15 +216,15 @@ def relative_errors(
     est_quat: FloatArray,
 ) -> tuple[FloatArray, FloatArray]:
     """‖trans(E_ij)‖ (m) and angle(E_ij) (deg) for each pair, E_ij = (Q_i⁻¹Q_j)⁻¹(P_i⁻¹P_j)."""
-    qi_ref_inv = quat_conjugate(ref_quat[i])
-    qi_est_inv = quat_conjugate(est_quat[i])
-    t_ref = quat_rotate(qi_ref_inv, ref_positions[j] - ref_positions[i])
-    t_est = quat_rotate(qi_est_inv, est_positions[j] - est_positions[i])
-    q_ref = quat_multiply(qi_ref_inv, ref_quat[j])
-    q_est = quat_multiply(qi_est_inv, est_quat[j])
-    diff = t_est - t_ref
-    trans = np.sqrt(np.einsum("ij,ij->i", diff, diff))
-    rot = np.degrees(quat_angle_rad(quat_multiply(quat_conjugate(q_ref), q_est)))
+    ref_qi_inv = cm_quat_conjugate(ref_quat[:, i])
+    est_qi_inv = cm_quat_conjugate(est_quat[:, i])
+    t_ref = cm_quat_rotate(ref_qi_inv, ref_positions[:, j] - ref_positions[:, i])
+    t_est = cm_quat_rotate(est_qi_inv, est_positions[:, j] - est_positions[:, i])
+    d = t_est - t_ref
+    trans = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    q_ref = cm_quat_multiply(ref_qi_inv, ref_quat[:, j])
+    q_est = cm_quat_multiply(est_qi_inv, est_quat[:, j])
+    rot = np.degrees(cm_relative_angle_rad(q_ref, q_est))
     return trans, rot
 
 
@@ -358,10 +361,13 @@ def drift(
     ref_quat: FloatArray,
     est_positions: FloatArray,
     est_quat: FloatArray,
+    distance_m: FloatArray | None = None,
 ) -> DriftResult:
     """KITTI drift: segments start every 10 matched frames; for length L the segment ends at the
-    first matched pose whose reference path distance exceeds start + L (strictly)."""
-    dist = accumulated_distances(ref_positions)
+    first matched pose whose reference path distance exceeds start + L (strictly).
+
+    `distance_m` (N,): the reference path distance, when already computed."""
+    dist = accumulated_distances(ref_positions) if distance_m is None else distance_m
     n = dist.shape[0]
     starts = np.arange(0, n, DRIFT_STEP_FRAMES, dtype=np.intp)
     seg_i, seg_j, seg_len = [], [], []
@@ -371,8 +377,8 @@ def drift(
         seg_i.append(starts[ok])
         seg_j.append(ends[ok].astype(np.intp))
         seg_len.append(np.full(int(ok.sum()), float(length)))
-    i = np.concatenate(seg_i) if seg_i else np.zeros(0, dtype=np.intp)
-    j = np.concatenate(seg_j) if seg_j else np.zeros(0, dtype=np.intp)
-    lengths = np.concatenate(seg_len) if seg_len else np.zeros(0)
+    i = np.concatenate(seg_i)
+    j = np.concatenate(seg_j)
+    lengths = np.concatenate(seg_len)
     trans, rot = relative_errors(i, j, ref_positions, ref_quat, est_positions, est_quat)
     return drift_from_segments(lengths_m, lengths, trans / lengths, rot / lengths, i)

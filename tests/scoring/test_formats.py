@@ -268,14 +268,46 @@ def test_write_then_read_is_exact(fmt: str, tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("fmt", ["tum", "euroc", "drive"])
-def test_fast_and_line_by_line_paths_agree(fmt: str) -> None:
+@pytest.mark.parametrize("header", ["# comment\n", "", "\n\n# a\n# b\n"])
+def test_fast_and_line_by_line_paths_agree(fmt: str, header: str) -> None:
     traj = estimate_of(ground_truth(200, seed=7), seed=8)
-    text = "# comment\n" + format_trajectory(traj, fmt)
+    text = header + format_trajectory(traj, fmt).replace("\n", "  # note\n", 3)
     layout = formats._LAYOUTS[formats.TrajectoryFormat(fmt)]
-    fast = formats._fast_table(text, layout)
+    fast = formats._fast_table(text.encode(), layout)
     slow = formats._slow_table(text, layout)
-    assert fast.time_tokens == slow.time_tokens
+    assert fast.t_ns is not None and fast.time_tokens is None  # converted on the vectorised path
+    assert slow.time_tokens is not None
+    assert (
+        fast.t_ns.tolist()
+        == formats._decimal_tokens_to_int(slow.time_tokens, layout.time_digits or 0).tolist()
+    )
+    assert fast.lines == slow.lines
     np.testing.assert_array_equal(fast.values[:, 1:], slow.values[:, 1:])
+
+
+def test_fast_path_hands_over_on_unusual_input() -> None:
+    layout = formats._LAYOUTS[formats.TrajectoryFormat.TUM]
+    for text in (" 1 0 0 0 0 0 0 1\n", "1 nan 0 0 0 0 0 1\n", "1 0 0 0 0 0 0 1\n2 0 0 0 0 0 1\n", "1,0\n"):
+        with pytest.raises(formats._FastPathMiss):
+            formats._fast_table(text.encode(), layout)
+    # leading whitespace is still read, by the line parser
+    assert parse_trajectory(" 1 0 0 0 0 0 0 1\n").t_ns.tolist() == [1_000_000_000]
+
+
+def test_exact_time_ints_vectorised_equals_decimal() -> None:
+    tokens = ["0", "1.5", "1403636579.763555527", "12.", "999999999.000000001", "7.1"]
+    got = formats._exact_time_ints([t.encode() for t in tokens], 9)
+    assert got is not None
+    assert got.tolist() == [
+        0,
+        1_500_000_000,
+        1403636579763555527,
+        12_000_000_000,
+        999999999000000001,
+        7_100_000_000,
+    ]
+    for unusual in (["-1.5"], ["1e3"], ["1.0000000001"], [".5"], ["1.2.3"]):
+        assert formats._exact_time_ints([t.encode() for t in unusual], 9) is None
 
 
 def test_fast_path_declines_mixed_column_counts_that_sum_right() -> None:

@@ -89,8 +89,8 @@ def test_constant_yaw_rate_error_gives_the_expected_rotation_drift() -> None:
 
 def test_drift_segments_start_every_ten_frames_and_end_strictly_beyond_l() -> None:
     gt = straight_line(50, 1.0)
-    ref_q = gt.quat_xyzw
-    result = drift((10.0,), gt.positions, ref_q, gt.positions, ref_q)
+    p, q = gt.positions.T, gt.quat_xyzw.T  # the metrics take component-major (3, N) / (4, N)
+    result = drift((10.0,), p, q, p, q)
     assert result.segment_start.tolist() == [0, 10, 20, 30]  # 40 + 10 m is beyond the path end
     assert result.per_length[0].segments == 4
 
@@ -127,25 +127,25 @@ def _times() -> np.ndarray:
 
 
 def test_rpe_frame_pairs() -> None:
-    t, p = np.arange(5, dtype=np.int64), np.zeros((5, 3))
+    t, p = np.arange(5, dtype=np.int64), np.zeros((3, 5))
     assert [x.tolist() for x in rpe_pairs(t, p, 2, "f", "all")] == [[0, 1, 2], [2, 3, 4]]
     assert [x.tolist() for x in rpe_pairs(t, p, 2, "f", "consecutive")] == [[0, 2], [2, 4]]
 
 
 def test_rpe_time_pairs_all_take_the_closest_within_ten_percent() -> None:
     # i=0: 2.0 s (j=2); i=1: closest 1.25 s, rejected; i=2: 2.1 s (j=4); i=3: 1.95 s (j=4)
-    i, j = rpe_pairs(_times(), np.zeros((5, 3)), 2.0, "s", "all")
+    i, j = rpe_pairs(_times(), np.zeros((3, 5)), 2.0, "s", "all")
     assert list(zip(i.tolist(), j.tolist(), strict=True)) == [(0, 2), (2, 4), (3, 4)]
 
 
 def test_rpe_time_pairs_consecutive_chain() -> None:
-    i, j = rpe_pairs(_times(), np.zeros((5, 3)), 2.0, "s", "consecutive")
+    i, j = rpe_pairs(_times(), np.zeros((3, 5)), 2.0, "s", "consecutive")
     assert list(zip(i.tolist(), j.tolist(), strict=True)) == [(0, 2), (2, 4)]
 
 
 def test_rpe_metre_pairs_follow_path_length() -> None:
-    p = np.zeros((5, 3))
-    p[:, 0] = TIMES_S  # path distances equal the times above
+    p = np.zeros((3, 5))
+    p[0] = TIMES_S  # path distances equal the times above
     i, j = rpe_pairs(np.arange(5, dtype=np.int64), p, 2.0, "m", "all")
     assert list(zip(i.tolist(), j.tolist(), strict=True)) == [(0, 2), (2, 4), (3, 4)]
     i, j = rpe_pairs(np.arange(5, dtype=np.int64), p, 2.0, "m", "consecutive")
@@ -171,7 +171,7 @@ def test_no_rpe_pair_is_a_metric_error() -> None:
 
 
 def test_accumulated_distances() -> None:
-    p = np.array([[0.0, 0, 0], [3, 4, 0], [3, 4, 0], [3, 4, 2]])
+    p = np.array([[0.0, 0, 0], [3, 4, 0], [3, 4, 0], [3, 4, 2]]).T
     assert accumulated_distances(p).tolist() == [0.0, 5.0, 5.0, 7.0]
 
 
@@ -184,5 +184,5 @@ def test_lengths_and_coverage_over_matched_poses() -> None:
     assert result.matched == len(est) == 375
     assert result.coverage == 375 / 500
     matched_gt = gt.positions[np.isin(gt.t_ns, gt.t_ns[np.arange(500) % 4 != 0])]
-    assert result.length_ref_m == pytest.approx(float(accumulated_distances(matched_gt)[-1]), rel=1e-12)
+    assert result.length_ref_m == pytest.approx(float(accumulated_distances(matched_gt.T)[-1]), rel=1e-12)
     assert result.length_est_m == pytest.approx(result.length_ref_m, rel=1e-12)
