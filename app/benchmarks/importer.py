@@ -3,8 +3,9 @@
 Which file belongs to which session (files are searched recursively under RAW):
 - the session's **start stamp** is the first `YYYY-MM-DD_hh-mm-ss` in the file name;
 - its **location** is the first `<building>_<floor>` token — floor = `B` or `F` plus digits, between
-  `_`/`-`/`.` or the ends (`B2_F1`, `B6_B1`, `joycity_F7`, `lvdi_B1`) — in the file name, else in
-  the names of its folders below RAW (nearest first). `B2_lidar_2018-09-21_14-46-46__B2_F1_T_Wl_C.txt`
+  `_`/`-`/`.` or the ends (`B2_F1`, `B6_B1`, `joycity_F7`, `lvdi_B1`; `B2-F1` as the authors'
+  folders spell it reads as `B2_F1`) — in the file name, else in the names of its folders below
+  RAW (nearest first). `B2_lidar_2018-09-21_14-46-46__B2_F1_T_Wl_C.txt`
   and `B2_F1/lidar_2018-09-21_14-46-46_T_Wl_C.txt` both belong to `B2_F1/2018-09-21_14-46-46`.
 - the **kind** comes from the name: `T_Wl_C` (any case) lidar reference `T_WL_C` (ground truth);
   `T_Cp0_C` encoder reference `T_Cp(t0)C`; `*.bag` the ROS1 bag; `*.yaml` / `*.yml` calibration.
@@ -90,7 +91,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 STAMP_RE = re.compile(STAMP_PATTERN)
-LOCATION_TOKEN_RE = re.compile(r"(?:^|(?<=[_.\-]))([A-Za-z][A-Za-z0-9]*_[BF]\d+)(?=$|[_.\-])")
+LOCATION_TOKEN_RE = re.compile(r"(?:^|(?<=[_.\-]))([A-Za-z][A-Za-z0-9]*)[_\-]([BF]\d+)(?=$|[_.\-])")
 LIDAR_RE = re.compile(r"T_Wl_C", re.IGNORECASE)
 ENCODER_RE = re.compile(r"T_Cp0_C", re.IGNORECASE)
 POSE_SUFFIXES = {".txt", ".csv"}
@@ -133,7 +134,7 @@ def location_of(path: Path, raw: Path) -> str | None:
     for name in names:
         match = LOCATION_TOKEN_RE.search(name)
         if match:
-            return match.group(1)
+            return f"{match.group(1)}_{match.group(2)}"
     return None
 
 

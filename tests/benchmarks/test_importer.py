@@ -276,6 +276,7 @@ def test_pose_file_errors_from_the_scorer_name_the_line(tmp_path: Path) -> None:
 def test_location_comes_from_the_file_name_then_the_folders(tmp_path: Path) -> None:
     assert location_of(tmp_path / "B2_lidar_2018-09-21_14-46-46__B2_F1_T_Wl_C.txt", tmp_path) == "B2_F1"
     assert location_of(tmp_path / "joycity_F7" / "2018-09-12_15-38-08_T_Cp0_C.txt", tmp_path) == "joycity_F7"
+    assert location_of(tmp_path / "B2-F1" / "lidar" / "2018-09-21_14-46-46_T_Wl_C.txt", tmp_path) == "B2_F1"
     assert location_of(tmp_path / "B2_lidar_2018-09-21_14-46-46_T_Wl_C.txt", tmp_path) is None
 
 
