@@ -18,6 +18,7 @@ from sqlalchemy import (
     Text,
     UniqueConstraint,
 )
+from sqlalchemy import false as sa_false
 from sqlalchemy.orm import Mapped, mapped_column, relationship
 
 from app.models.accounts import User
@@ -52,6 +53,8 @@ class Method(Base):
     user_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"), index=True)
     name: Mapped[str] = mapped_column(String(100))
     setting: Mapped[str] = mapped_column(String(100), default="")
+    # Declared scale-free (monocular camera only): mapping tracks align it with Sim(3) instead of SE(3).
+    monocular: Mapped[bool] = mapped_column(Boolean, default=False, server_default=sa_false())
     description: Mapped[str] = mapped_column(Text, default="")
     runtime_s: Mapped[float | None] = mapped_column(Float)
     hardware: Mapped[str] = mapped_column(String(200), default="")

@@ -117,6 +117,7 @@ def create_submission(
     hardware: Annotated[str, Form()] = "",
     paper_url: Annotated[str, Form()] = "",
     code_url: Annotated[str, Form()] = "",
+    monocular: Annotated[bool | None, Form(description="scale-free method (Sim(3) on mapping)")] = None,
     anonymous: Annotated[bool, Form()] = False,
     baseline: Annotated[bool, Form(description="admins only: mark as a baseline")] = False,
 ) -> SubmissionAccepted:
@@ -134,6 +135,7 @@ def create_submission(
         hardware=hardware,
         paper_url=paper_url,
         code_url=code_url,
+        monocular=monocular,
         anonymous=anonymous,
     )
     created = service.create_submission(
@@ -207,6 +209,7 @@ class MethodRead(BaseModel):
     id: int
     name: str
     setting: str
+    monocular: bool
     description: str
     runtime_s: float | None
     hardware: str
@@ -216,6 +219,7 @@ class MethodRead(BaseModel):
 
 class MethodUpdate(BaseModel):
     setting: str | None = None
+    monocular: bool | None = None
     description: str | None = None
     runtime_s: float | None = None
     hardware: str | None = None

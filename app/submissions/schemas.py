@@ -20,6 +20,9 @@ class SubmissionCreate(BaseModel):
     hardware: str = Field(default="", max_length=200)
     paper_url: str = Field(default="", max_length=500)
     code_url: str = Field(default="", max_length=500)
+    monocular: bool | None = Field(
+        default=None, description="scale-free method: Sim(3) on mapping tracks (None: keep the method's)"
+    )
     anonymous: bool = False
 
 

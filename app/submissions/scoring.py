@@ -12,8 +12,9 @@ calls inside its session scope (the caller commits; this module never does). It:
    current version from the database;
 4. parses every file first: one bad file → `rejected` with the scorer's file/line message and no
    results (deterministic: the task must not retry);
-5. scores each session (`evaluate_trajectory` with the track's `EvaluationOptions` — `sim3` for a
-   method whose setting is monocular on a mapping track — or `evaluate_place_recognition` for the
+5. scores each session (`evaluate_trajectory` with the track's `EvaluationOptions` — the track's
+   `monocular_alignment` (Sim(3)) on a mapping track for a method declared `monocular`, or whose
+   setting is plain `mono` — or `evaluate_place_recognition` for the
    place-recognition track, in paper mode and in strict mode); a session the scorer cannot score
    (no match, degenerate alignment) is stored as failed and makes the entry incomplete;
 6. stores per-session rows (with error series blobs) and one aggregate row keyed by (submission,
@@ -378,7 +379,8 @@ def score_submission(
                 strict_results.append(other)
                 series_id = _placerec_blob(db, submission, session, paper)
             else:
-                monocular = kind is TrackKind.MAPPING and is_monocular(submission.method.setting)
+                method = submission.method
+                monocular = kind is TrackKind.MAPPING and (method.monocular or is_monocular(method.setting))
                 evaluation = evaluate_trajectory(
                     gt, item.trajectory, spec.evaluation_options(monocular=monocular)
                 )

@@ -88,6 +88,8 @@ def _method_for(db: Session, user: User, form: SubmissionCreate) -> Method:
             setattr(method, field, value)
     if form.runtime_s is not None:
         method.runtime_s = form.runtime_s
+    if form.monocular is not None:
+        method.monocular = form.monocular
     return method
 
 

@@ -173,3 +173,18 @@ def test_place_recognition_submission_is_scored_with_paper_and_strict_figures(ti
     assert aggregate.metrics["n_fp"] == 0.0
     assert aggregate.rank_value == pytest.approx(20 / aggregate.metrics["length_m"], rel=1e-12)
     assert aggregate.metrics["strict_n_fp"] == 0.0
+
+
+def test_a_method_declared_monocular_is_aligned_with_sim3_on_the_mapping_track(tiny: Session) -> None:
+    db = tiny
+    user = make_user(db)
+    scaled = trajectory_archive(scale=1.05)  # a pure scale error
+    metric = submit(db, user, scaled, track="mapping", method="metric")
+    mono = submit(db, user, scaled, track="mapping", method="mono", monocular=True)
+    for sub in (metric, mono):
+        assert score_submission(db, sub.id, worker_id="w").action == "scored"
+        db.commit()
+    rows = {r.submission_id: r.metrics for r in db.scalars(select(SessionResult))}
+    assert rows[metric.id]["alignment"]["method"] == "se3" and rows[mono.id]["alignment"]["method"] == "sim3"
+    assert rows[mono.id]["alignment"]["scale"] == pytest.approx(1 / 1.05, rel=1e-9)
+    assert rows[mono.id]["ate"]["trans"]["rmse"] < 1e-9 < rows[metric.id]["ate"]["trans"]["rmse"]
