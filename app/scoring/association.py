@@ -5,9 +5,10 @@ All arithmetic is on int64 nanoseconds, so a difference equal to `max_diff` is d
 
 - `one-to-one` (default): TUM `associate.py` semantics — candidate pairs with |Δt| <= max_diff
   are taken greedily in order of (|Δt|, reference index, estimate index), each pose used at most once.
-  Vectorised: candidates come from `searchsorted`; rounds of "mutually best" pairs are accepted at
-  once, which is exactly what the greedy order would accept (a pair that is the smallest candidate of
-  both its poses is taken by the greedy pass, and removing it changes no earlier decision).
+  Vectorised: rounds of "mutually nearest free" pairs are accepted at once, which is exactly what the
+  greedy order accepts (a pair that is the first candidate of both its poses is taken by the greedy
+  pass, and removing it changes no other decision); for a pose, its first candidate in greedy order
+  is its nearest free partner (ties to the lower index), found by `searchsorted`.
 - `nearest`: evo's `associate_trajectories` — every pose of the trajectory with fewer poses (the
   estimate on a tie) takes the nearest pose of the other within max_diff (inclusive; an exact tie
   goes to the earlier pose); poses of the longer one may be used more than once.
@@ -27,7 +28,7 @@ from app.scoring.trajectory import IntArray
 IndexArray = NDArray[np.intp]
 
 _MAX_VECTOR_ROUNDS = 64
-"""After this many mutual-best rounds the (few) remaining candidates are resolved in order."""
+"""After this many mutual-nearest rounds the (few) remaining poses are matched by the plain pass."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,56 +104,92 @@ def _nearest(ref: IntArray, est: IntArray, max_diff: int) -> Association:
     return Association(ref_idx.astype(np.intp), est_idx.astype(np.intp))
 
 
+def _nearest_free(
+    query_t: IntArray, target_t: IntArray, max_diff: int
+) -> tuple[IndexArray, NDArray[np.bool_]]:
+    """For each query stamp the index of the nearest target stamp (a tie goes to the earlier one,
+    as (|dt|, index) orders the greedy pass) and whether it is within max_diff."""
+    k = np.searchsorted(target_t, query_t, side="left")
+    left = np.maximum(k - 1, 0)
+    right = np.minimum(k, target_t.size - 1)
+    d_left = np.where(k > 0, query_t - target_t[left], np.iinfo(np.int64).max)
+    d_right = np.where(k < target_t.size, target_t[right] - query_t, np.iinfo(np.int64).max)
+    take_left = d_left <= d_right
+    best = np.where(take_left, left, right)
+    return best.astype(np.intp), np.where(take_left, d_left, d_right) <= max_diff
+
+
 def _one_to_one(ref: IntArray, est: IntArray, max_diff: int) -> Association:
+    """Greedy one-to-one matching; see the module docstring.
+
+    Rounds work on the poses still free: every free pose finds its nearest free partner (the first
+    candidate of that pose in greedy order), and mutual choices are accepted together. No candidate
+    list is built, so a round costs two `searchsorted` passes. Poses whose nearest free partner is
+    beyond max_diff have no candidate left and drop out.
+    """
     empty = np.zeros(0, dtype=np.intp)
     if ref.size == 0 or est.size == 0:
         return Association(empty, empty)
-    lo = np.searchsorted(est, ref - max_diff, side="left")
-    hi = np.searchsorted(est, ref + max_diff, side="right")
-    counts = hi - lo
-    total = int(counts.sum())
-    if total == 0:
-        return Association(empty, empty)
-    ci = np.repeat(np.arange(ref.size, dtype=np.intp), counts)
-    # est index of each candidate: lo[i] + 0..counts[i]-1
-    starts = np.repeat(lo - np.cumsum(counts) + counts, counts)
-    cj = (np.arange(total, dtype=np.intp) + starts).astype(np.intp)
-    dt = np.abs(ref[ci] - est[cj])
-    # Candidates are generated in (reference, estimate) order, so a stable sort on |dt| gives the
-    # greedy order: |dt|, then reference index, then estimate index.
-    order = np.argsort(dt, kind="stable")
-    ci, cj = ci[order], cj[order]
-
-    ref_used = np.zeros(ref.size, dtype=bool)
-    est_used = np.zeros(est.size, dtype=bool)
+    free_ref = np.arange(ref.size, dtype=np.intp)
+    free_est = np.arange(est.size, dtype=np.intp)
     picked_i: list[IndexArray] = []
     picked_j: list[IndexArray] = []
     for _ in range(_MAX_VECTOR_ROUNDS):
-        if ci.size == 0:
+        if free_ref.size == 0 or free_est.size == 0:
             break
-        # A live candidate is taken when it comes first (in greedy order) for both of its poses.
-        rank = np.arange(ci.size, dtype=np.intp)
-        best_i = np.full(ref.size, ci.size, dtype=np.intp)
-        best_j = np.full(est.size, ci.size, dtype=np.intp)
-        np.minimum.at(best_i, ci, rank)
-        np.minimum.at(best_j, cj, rank)
-        mutual = (best_i[ci] == rank) & (best_j[cj] == rank)
-        picked_i.append(ci[mutual])
-        picked_j.append(cj[mutual])
-        ref_used[ci[mutual]] = True
-        est_used[cj[mutual]] = True
-        live = ~(ref_used[ci] | est_used[cj])
-        ci, cj = ci[live], cj[live]
-    if ci.size:
-        # Adversarial chains (gaps growing along the sequence) resolve one pair per round; finish
-        # the remainder with the plain greedy pass, which gives the same answer.
-        for i, j in zip(ci.tolist(), cj.tolist(), strict=True):
-            if not ref_used[i] and not est_used[j]:
-                ref_used[i] = True
-                est_used[j] = True
-                picked_i.append(np.array([i], dtype=np.intp))
-                picked_j.append(np.array([j], dtype=np.intp))
+        ref_t, est_t = ref[free_ref], est[free_est]
+        best_of_ref, ref_ok = _nearest_free(ref_t, est_t, max_diff)  # positions in free_est
+        best_of_est, est_ok = _nearest_free(est_t, ref_t, max_diff)  # positions in free_ref
+        # keep only poses that still have a candidate
+        positions = np.flatnonzero(ref_ok)
+        mutual = positions[best_of_est[best_of_ref[positions]] == positions]
+        mutual = mutual[est_ok[best_of_ref[mutual]]]
+        if mutual.size == 0:
+            break
+        picked_i.append(free_ref[mutual])
+        picked_j.append(free_est[best_of_ref[mutual]])
+        keep_ref = ref_ok.copy()
+        keep_ref[mutual] = False
+        keep_est = est_ok.copy()
+        keep_est[best_of_ref[mutual]] = False
+        free_ref, free_est = free_ref[keep_ref], free_est[keep_est]
+    if free_ref.size and free_est.size:
+        rest_i, rest_j = _greedy_candidates(ref, est, free_ref, free_est, max_diff)
+        picked_i.append(rest_i)
+        picked_j.append(rest_j)
     ri = np.concatenate(picked_i) if picked_i else empty
     rj = np.concatenate(picked_j) if picked_j else empty
     order = np.argsort(ri, kind="stable")
     return Association(ri[order].astype(np.intp), rj[order].astype(np.intp))
+
+
+def _greedy_candidates(
+    ref: IntArray, est: IntArray, ref_idx: IndexArray, est_idx: IndexArray, max_diff: int
+) -> tuple[IndexArray, IndexArray]:
+    """The plain greedy pass over every candidate pair of the given free poses (for what the
+    vectorised rounds leave: adversarial chains whose gaps grow along the sequence)."""
+    sub_ref, sub_est = ref[ref_idx], est[est_idx]
+    lo = np.searchsorted(sub_est, sub_ref - max_diff, side="left")
+    hi = np.searchsorted(sub_est, sub_ref + max_diff, side="right")
+    counts = hi - lo
+    total = int(counts.sum())
+    if total == 0:
+        empty = np.zeros(0, dtype=np.intp)
+        return empty, empty
+    ci = np.repeat(np.arange(sub_ref.size, dtype=np.intp), counts)
+    starts = np.repeat(lo - np.cumsum(counts) + counts, counts)
+    cj = (np.arange(total, dtype=np.intp) + starts).astype(np.intp)
+    dt = np.abs(sub_ref[ci] - sub_est[cj])
+    # candidates are in (reference, estimate) order: a stable sort on |dt| is the greedy order
+    order = np.argsort(dt, kind="stable")
+    ref_used = np.zeros(sub_ref.size, dtype=bool)
+    est_used = np.zeros(sub_est.size, dtype=bool)
+    out_i: list[int] = []
+    out_j: list[int] = []
+    for i, j in zip(ci[order].tolist(), cj[order].tolist(), strict=True):
+        if not ref_used[i] and not est_used[j]:
+            ref_used[i] = True
+            est_used[j] = True
+            out_i.append(i)
+            out_j.append(j)
+    return ref_idx[np.asarray(out_i, dtype=np.intp)], est_idx[np.asarray(out_j, dtype=np.intp)]

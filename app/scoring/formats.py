@@ -92,7 +92,7 @@ class _Table:
 
     time_tokens: list[str] | None
     values: FloatArray
-    lines: list[int]  # 1-based file line of each row
+    lines: IntArray  # 1-based file line of each row
     t_ns: IntArray | None = None  # exact times when the fast path already converted them
 
 
@@ -268,7 +268,7 @@ def _fast_table(data: bytes, layout: _Layout) -> _Table:
     if columns < layout.min_columns or np.any(counts[content] != columns):
         raise _FastPathMiss  # the line parser names the line and the problem
     values = flat[~is_marker].reshape(content.size, columns)
-    lines = (content + 1).tolist()
+    lines = content + 1
     if layout.time_digits is None:
         return _Table(None, values, lines)
     tokens: list[bytes] = _LINE_FIRST_TOKEN.findall(body)
@@ -382,7 +382,7 @@ def _slow_table(text: str, layout: _Layout) -> _Table:
     time_tokens = [tokens[0] for _, tokens in rows] if layout.time_digits is not None else None
     if time_tokens is not None:
         values[:, 0] = 0.0
-    return _Table(time_tokens, values, [line for line, _ in rows])
+    return _Table(time_tokens, values, np.array([line for line, _ in rows], dtype=np.int64))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -486,7 +486,7 @@ def _line_of(problem: _Problem, table: _Table | None) -> int | None:
         return problem.line
     if problem.row is None or table is None:
         return None
-    return table.lines[problem.row] if problem.row < len(table.lines) else None
+    return int(table.lines[problem.row]) if problem.row < len(table.lines) else None
 
 
 def _decode(data: str | bytes, source: str) -> str:

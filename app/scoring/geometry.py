@@ -6,6 +6,8 @@ with scalar last (x, y, z, w) as in TUM files and scipy.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
@@ -175,7 +177,9 @@ def cm_quat_rotate(q: FloatArray, v: FloatArray) -> FloatArray:
     )
 
 
-def cm_relative_angle_rad(a: FloatArray, b: FloatArray) -> FloatArray:
+def cm_relative_angle_rad(
+    a: FloatArray | Sequence[FloatArray], b: FloatArray | Sequence[FloatArray]
+) -> FloatArray:
     """Geodesic angle of a⁻¹ ⊗ b for (4, N) unit quaternions, computed from both parts of the
     product (2 atan2(|v|, |w|)), so small angles keep full relative precision."""
     ax, ay, az, aw = a

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.scoring.errors import MetricError
-from app.scoring.geometry import cm_quat_conjugate, cm_quat_multiply, cm_quat_rotate, cm_relative_angle_rad
+from app.scoring.geometry import cm_relative_angle_rad
 from app.scoring.options import RpePairs, RpeUnit
 from app.scoring.trajectory import FloatArray, IntArray
 
@@ -216,16 +216,37 @@ def relative_errors(
     est_quat: FloatArray,
 ) -> tuple[FloatArray, FloatArray]:
     """‖trans(E_ij)‖ (m) and angle(E_ij) (deg) for each pair, E_ij = (Q_i⁻¹Q_j)⁻¹(P_i⁻¹P_j)."""
-    ref_qi_inv = cm_quat_conjugate(ref_quat[:, i])
-    est_qi_inv = cm_quat_conjugate(est_quat[:, i])
-    t_ref = cm_quat_rotate(ref_qi_inv, ref_positions[:, j] - ref_positions[:, i])
-    t_est = cm_quat_rotate(est_qi_inv, est_positions[:, j] - est_positions[:, i])
-    d = t_est - t_ref
-    trans = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-    q_ref = cm_quat_multiply(ref_qi_inv, ref_quat[:, j])
-    q_est = cm_quat_multiply(est_qi_inv, est_quat[:, j])
+    t_ref, q_ref = _relative_motion(ref_positions, ref_quat, i, j)
+    t_est, q_est = _relative_motion(est_positions, est_quat, i, j)
+    dx, dy, dz = t_est[0] - t_ref[0], t_est[1] - t_ref[1], t_est[2] - t_ref[2]
+    trans = np.sqrt(dx * dx + dy * dy + dz * dz)
     rot = np.degrees(cm_relative_angle_rad(q_ref, q_est))
     return trans, rot
+
+
+Components = tuple[FloatArray, ...]
+
+
+def _relative_motion(
+    positions: FloatArray, quat: FloatArray, i: IndexArray, j: IndexArray
+) -> tuple[Components, Components]:
+    """T_i⁻¹ T_j for (3, N) / (4, N) poses at index pairs: translation R_iᵀ(p_j − p_i) and rotation
+    q_i⁻¹ ⊗ q_j, as tuples of (K,) component arrays (no stacking: fewer copies over 10^6 pairs)."""
+    ax, ay, az, aw = quat[:, i]
+    bx, by, bz, bw = quat[:, j]
+    vx, vy, vz = positions[:, j] - positions[:, i]
+    # rotate v by q_i⁻¹ = (−a_v, a_w): v + 2 a_w (u × v) + 2 u × (u × v), u = −a_v
+    cx = 2.0 * (az * vy - ay * vz)
+    cy = 2.0 * (ax * vz - az * vx)
+    cz = 2.0 * (ay * vx - ax * vy)
+    tx = vx + aw * cx - (ay * cz - az * cy)
+    ty = vy + aw * cy - (az * cx - ax * cz)
+    tz = vz + aw * cz - (ax * cy - ay * cx)
+    qx = aw * bx - ax * bw - ay * bz + az * by
+    qy = aw * by - ay * bw - az * bx + ax * bz
+    qz = aw * bz - az * bw - ax * by + ay * bx
+    qw = aw * bw + ax * bx + ay * by + az * bz
+    return (tx, ty, tz), (qx, qy, qz, qw)
 
 
 @dataclass(frozen=True, eq=False)

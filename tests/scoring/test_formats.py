@@ -281,7 +281,7 @@ def test_fast_and_line_by_line_paths_agree(fmt: str, header: str) -> None:
         fast.t_ns.tolist()
         == formats._decimal_tokens_to_int(slow.time_tokens, layout.time_digits or 0).tolist()
     )
-    assert fast.lines == slow.lines
+    assert fast.lines.tolist() == slow.lines.tolist()
     np.testing.assert_array_equal(fast.values[:, 1:], slow.values[:, 1:])
 
 
