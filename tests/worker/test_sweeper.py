@@ -178,3 +178,26 @@ def test_after_max_attempts_a_submission_fails_with_its_reason_without_using_quo
     assert f"after {MAX_ATTEMPTS} attempts" in row.error and "gone@host/1/task-1" in row.error
     # A system fault never counts against the user.
     assert _remaining_today(prepared.database_url) == before
+
+
+def test_celery_beat_schedules_the_sweep_on_the_workers(
+    prepared: PreparedService, redis_broker: str, tmp_path: Path
+) -> None:
+    # `drivebench sweeper --beat` (the compose `beat` service): beat sends `submissions.sweep`
+    # every max(1, QUEUED_RESEND_S / 2) s; a worker runs it and the lost submission gets scored.
+    env = service_env(prepared.database_url, redis_broker, tmp_path / "data", QUEUED_RESEND_S="2")
+    settings = settings_for(prepared.database_url, redis_broker, prepared.root)
+    submission_id = create_submission(settings, trajectory_archive(scale=1.009), method="beat", send=False)
+    beat = Proc(
+        "beat", drivebench("sweeper", "--beat", "--schedule", str(tmp_path / "beat.db")), env, tmp_path
+    )
+    worker = Proc("beat-worker", worker_argv("beat@test"), env, tmp_path / "logs")
+    try:
+        wait_for(lambda: worker_ready(worker), timeout_s=60, what="worker ready")
+        row = wait_status(prepared.database_url, submission_id, {"scored", "failed"}, timeout_s=60)
+        assert (row.status, row.attempts) == ("scored", 1)
+        assert "Sending due task sweep-submissions (submissions.sweep)" in beat.log()
+        assert f"'resent': [{submission_id}]" in worker.log()
+    finally:
+        beat.stop()
+        worker.stop()
