@@ -267,7 +267,11 @@ def _fast_table(data: bytes, layout: _Layout) -> _Table:
     columns = layout.min_columns if layout.exact_columns else int(counts[content[0]])
     if columns < layout.min_columns or np.any(counts[content] != columns):
         raise _FastPathMiss  # the line parser names the line and the problem
-    values = flat[~is_marker].reshape(content.size, columns)
+    if content.size == counts.size - 1 or (content.size == counts.size and counts[-1] == columns):
+        # no blank line: rows are `columns` numbers and a marker, a strided view needs no copy
+        values = flat[: content.size * (columns + 1)].reshape(content.size, columns + 1)[:, :columns]
+    else:
+        values = flat[~is_marker].reshape(content.size, columns)
     lines = content + 1
     if layout.time_digits is None:
         return _Table(None, values, lines)
@@ -311,13 +315,14 @@ def _exact_time_ints(tokens: list[bytes], digits: int) -> IntArray | None:
         n_frac = 0 if point < 0 else size - point - 1
         if n_int == 0 or n_int > 19 or n_frac > digits:
             return None  # ".5", beyond int64, or finer than a nanosecond (rounding: general path)
-        block = M[rows, :size]
-        digits_only = np.delete(block, point, axis=1) if point >= 0 else block
-        if not bool(np.all((digits_only >= 48) & (digits_only <= 57))):
+        block = np.ascontiguousarray(M[rows, :size].T)  # (size, n): each digit position contiguous
+        int_digits = block[:n_int]
+        frac_digits = block[point + 1 :] if point >= 0 else block[:0]
+        if not (_all_digits(int_digits) and _all_digits(frac_digits)):
             return None  # signs, exponents, underscores, several points
-        whole = _horner(block, 0, min(n_int, 18))
+        whole = _horner(int_digits[: min(n_int, 18)])
         if n_int == 19:  # the 19th digit may overflow int64: check before the last step
-            last = block[:, 18].astype(np.int64) - 48
+            last = int_digits[18].astype(np.int64) - 48
             if np.any(whole > (np.iinfo(np.int64).max - last) // 10):
                 return None
             whole = whole * 10 + last
@@ -325,17 +330,21 @@ def _exact_time_ints(tokens: list[bytes], digits: int) -> IntArray | None:
             return None
         value = whole * scale
         if n_frac:
-            value += _horner(block, point + 1, size) * 10 ** (digits - n_frac)
+            value += _horner(frac_digits) * 10 ** (digits - n_frac)
         out[rows] = value
     return out
 
 
-def _horner(block: NDArray[np.uint8], start: int, stop: int) -> IntArray:
-    """Decimal digits in byte columns start..stop-1 (validated) -> int64, one column at a time
+def _all_digits(rows: NDArray[np.uint8]) -> bool:
+    return bool(np.all((rows >= 48) & (rows <= 57)))
+
+
+def _horner(rows: NDArray[np.uint8]) -> IntArray:
+    """(k, n) validated ASCII digits, most significant first -> (n,) int64, one row at a time
     (much faster than numpy's bytes -> int cast, which parses each string in Python)."""
-    value = np.zeros(block.shape[0], dtype=np.int64)
-    for c in range(start, stop):
-        value = value * 10 + (block[:, c] - 48)
+    value = np.zeros(rows.shape[1], dtype=np.int64)
+    for row in rows:
+        value = value * 10 + (row - 48)
     return value
 
 
