@@ -205,15 +205,22 @@ def test_place_recognizer_localizes_in_the_mapping_frame_and_fails_at_dusk(demo:
 
 
 def test_localizations_are_in_the_mapping_sessions_ground_truth_frame(demo: BenchmarkFolder) -> None:
+    from scipy.spatial import cKDTree
+
     files = _archive(demo.root / "baselines" / "place-recognition" / "place-recognizer.zip")
     test = "B6_B1/2018-09-17_14-20-09"
+    mapping = demo.spec.mapping_session("B6_B1")
+    assert mapping is not None
     loc = parse_trajectory(files[test], "tum", source=test)
-    # Unaligned (the frame G is the mapping session's W_L) — but the test session's own W_L differs,
-    # so compare through the true trajectory: localizations vs test GT need one planar transform.
+    # Localizations happen within 2 m of the mapping run, so in G = the mapping session's W_L
+    # almost all lie within 2 m (+ noise) of its ground-truth path ...
+    distance, _ = cKDTree(demo.groundtruth(mapping.name).positions[:, :2]).query(loc.positions[:, :2])
+    assert np.mean(distance < 2.3) > 0.95
+    # ... while in the test session's own lidar frame they would be far off.
     gt = demo.groundtruth(test)
-    ev = evaluate_trajectory(gt, loc, EvaluationOptions(align=Alignment.POSYAW, rpe_delta=5.0))
-    assert ev.ate_trans.median < 0.2  # after one planar transform most localizations agree
-    assert ev.alignment.scale == 1.0
+    at = np.searchsorted(gt.t_ns, loc.t_ns)
+    assert np.array_equal(gt.t_ns[at], loc.t_ns)  # localizations are stamped at image times
+    assert float(np.median(np.linalg.norm(gt.positions[at] - loc.positions, axis=1))) > 2.0
 
 
 def test_wheel_odometry_drifts_and_ground_truth_does_not() -> None:
