@@ -19,7 +19,8 @@ from typing import Any
 from fastapi import APIRouter, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
-from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import DisconnectionError, OperationalError
+from sqlalchemy.exc import TimeoutError as PoolTimeout
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
@@ -138,7 +139,8 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(ScoringError, scoring_error)
     app.add_exception_handler(RequestValidationError, validation_error)
     app.add_exception_handler(StarletteHTTPException, starlette_http)
-    app.add_exception_handler(OperationalError, database_unavailable)
+    for unavailable in (OperationalError, DisconnectionError, PoolTimeout):
+        app.add_exception_handler(unavailable, database_unavailable)
     app.add_exception_handler(Exception, internal_error)
 
 

@@ -24,7 +24,7 @@ SQLITE_BUSY_TIMEOUT_MS = 30_000
 _SQLITE_BEGIN_OPTION = "drivebench_sqlite_begin"
 
 
-def create_db_engine(url: str, *, echo: bool = False, pool_size: int = 5) -> Engine:
+def create_db_engine(url: str, *, echo: bool = False, pool_size: int = 10) -> Engine:
     """An engine for `url`: `sqlite:///path` or `postgresql://...` (always driven by psycopg 3)."""
     parsed = make_url(url)
     if parsed.drivername in ("postgresql", "postgres"):
