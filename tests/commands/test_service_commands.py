@@ -71,3 +71,26 @@ def test_bad_input_is_one_error_line_and_exit_2(env: str, capsys: pytest.Capture
     assert capsys.readouterr().err.strip() == "error: no user 'nobody'"
     assert main(["rescore"]) == 2
     assert capsys.readouterr().err.strip() == "error: rescore: give --track T or --all"
+
+
+def test_rescore_after_a_ground_truth_change_sends_one_task_per_entry(
+    env: str, tmp_path: Path, capsys: pytest.CaptureFixture[str], broker: object
+) -> None:
+    from app.core.db import Database
+    from app.submissions.scoring import score_submission
+    from tests.service_helpers import make_user, queued_tasks, submit, trajectory_archive
+
+    assert main(["db", "upgrade"]) == 0
+    assert main(["dataset", "load", str(write_tiny_benchmark(tmp_path / "v1"))]) == 0
+    database = Database(env)
+    with database.session() as db:
+        sub_id = submit(db, make_user(db), trajectory_archive()).id
+    with database.session() as db:
+        assert score_submission(db, sub_id, worker_id="w").action == "scored"
+    database.dispose()
+    capsys.readouterr()
+    assert main(["dataset", "load", str(write_tiny_benchmark(tmp_path / "v2", gt_phase=0.03))]) == 0
+    assert capsys.readouterr().out.strip().endswith("ground truth version 2 (new)")
+    assert main(["rescore", "--track", "odometry"]) == 0
+    assert capsys.readouterr().out.strip() == "queued 1 submission(s) for re-scoring; 1 task(s) sent"
+    assert queued_tasks(broker) == [("scoring.score_submission", [sub_id])]
