@@ -207,20 +207,24 @@ def _benchmark_spec(plan: BenchmarkPlan, facts: dict[str, tuple[float, float]]) 
     )
 
 
-def generate_benchmark(
-    out: Path | str, preset: str = "demo", seed: int = 0, *, overwrite: bool = False
-) -> GenerationReport:
+def generate_benchmark(out: Path | str, preset: str = "demo", seed: int = 0) -> GenerationReport:
     """Write the `preset` benchmark for `seed` into the folder `out` (must be empty or absent)."""
     root = Path(out)
-    if root.exists() and any(root.iterdir()):
-        if not overwrite:
-            raise BenchmarkError(f"{root}: output folder is not empty (choose a new folder)")
-        shutil.rmtree(root)
+    if root.exists() and (not root.is_dir() or any(root.iterdir())):
+        raise BenchmarkError(f"{root}: output folder is not empty (choose a new folder)")
     try:
         plan = plan_benchmark(preset, seed)
     except ValueError as exc:
         raise BenchmarkError(str(exc)) from None
     root.mkdir(parents=True, exist_ok=True)
+    try:
+        return _write_benchmark(root, plan, seed)
+    except BaseException:
+        shutil.rmtree(root, ignore_errors=True)  # no half-written benchmark (it was empty before)
+        raise
+
+
+def _write_benchmark(root: Path, plan: BenchmarkPlan, seed: int) -> GenerationReport:
     calibration_text = dump_yaml_model(nominal_calibration())
     T_VC = nominal_T_VC()
     floors = {loc.name: build_floor_plan(loc.shape, _rng(seed, loc.name, _ROUTE)) for loc in plan.locations}
