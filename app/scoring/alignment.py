@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from app.scoring.errors import AlignmentError
-from app.scoring.geometry import cm_quat_multiply, quat_from_matrix, quat_multiply, quat_to_matrix
+from app.scoring.geometry import cm_quat_multiply, matrix_from_quat, quat_from_matrix, quat_multiply
 from app.scoring.options import Alignment
 from app.scoring.trajectory import FloatArray
 
@@ -135,8 +135,8 @@ def fit_alignment(
     if method is Alignment.ORIGIN:
         if n < 1 or ref_quat_xyzw is None or est_quat_xyzw is None:
             raise AlignmentError("origin alignment needs at least one matched pose with orientation")
-        R_ref = quat_to_matrix(ref_quat_xyzw[:1])[0]
-        R_est = quat_to_matrix(est_quat_xyzw[:1])[0]
+        R_ref = matrix_from_quat(ref_quat_xyzw[0])
+        R_est = matrix_from_quat(est_quat_xyzw[0])
         R = R_ref @ R_est.T
         t = ref_positions[0] - R @ est_positions[0]
         return AlignmentResult(method, 1.0, R, t)

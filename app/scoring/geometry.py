@@ -7,22 +7,33 @@ with scalar last (x, y, z, w) as in TUM files and scipy.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
 
 FloatArray = NDArray[np.float64]
 
 
+def _rotation() -> type[Rotation]:
+    # scipy.spatial costs ~0.4 s to import (it pulls in scipy.sparse); import it on first use so
+    # commands that never need it (`drivebench evaluate` on TUM files) start fast.
+    from scipy.spatial.transform import Rotation
+
+    return Rotation
+
+
 def quat_to_matrix(quat_xyzw: FloatArray) -> FloatArray:
     """(N, 4) unit quaternions (x, y, z, w) -> (N, 3, 3) rotation matrices."""
-    return np.asarray(Rotation.from_quat(quat_xyzw).as_matrix(), dtype=np.float64)
+    return np.asarray(_rotation().from_quat(quat_xyzw).as_matrix(), dtype=np.float64)
 
 
 def matrix_to_quat(rotations: FloatArray) -> FloatArray:
     """(N, 3, 3) rotation matrices -> (N, 4) unit quaternions (x, y, z, w)."""
-    return np.asarray(Rotation.from_matrix(rotations).as_quat(), dtype=np.float64)
+    return np.asarray(_rotation().from_matrix(rotations).as_quat(), dtype=np.float64)
 
 
 def se3_from_rt(rotations: FloatArray, translations: FloatArray) -> FloatArray:
@@ -58,7 +69,7 @@ def rotation_angle_rad(rotations: FloatArray) -> FloatArray:
     Uses the rotation-vector norm (via the quaternion), which is accurate near 0 and near pi,
     unlike `arccos((trace - 1) / 2)`.
     """
-    return np.asarray(Rotation.from_matrix(rotations).magnitude(), dtype=np.float64)
+    return np.asarray(_rotation().from_matrix(rotations).magnitude(), dtype=np.float64)
 
 
 def rotation_angle_deg(rotations: FloatArray) -> FloatArray:
@@ -133,8 +144,36 @@ def quat_angle_rad(q: FloatArray) -> FloatArray:
 
 
 def quat_from_matrix(rotation: FloatArray) -> FloatArray:
-    """One (3, 3) rotation -> (4,) quaternion (x, y, z, w)."""
-    return np.asarray(Rotation.from_matrix(rotation).as_quat(), dtype=np.float64)
+    """One (3, 3) rotation -> (4,) unit quaternion (x, y, z, w), w >= 0 (Shepperd's method: the
+    branch of the largest diagonal term keeps it accurate; numpy only, no scipy import)."""
+    R = np.asarray(rotation, dtype=np.float64)
+    trace = R[0, 0] + R[1, 1] + R[2, 2]
+    k = int(np.argmax([R[0, 0], R[1, 1], R[2, 2], trace]))
+    if k == 3:
+        w = 0.5 * np.sqrt(1.0 + trace)
+        q = np.array([(R[2, 1] - R[1, 2]), (R[0, 2] - R[2, 0]), (R[1, 0] - R[0, 1]), 4.0 * w * w]) / (4.0 * w)
+    else:
+        i, j, m = k, (k + 1) % 3, (k + 2) % 3
+        v = 0.5 * np.sqrt(1.0 + R[i, i] - R[j, j] - R[m, m])
+        q = np.empty(4)
+        q[i] = v
+        q[j] = (R[j, i] + R[i, j]) / (4.0 * v)
+        q[m] = (R[m, i] + R[i, m]) / (4.0 * v)
+        q[3] = (R[m, j] - R[j, m]) / (4.0 * v)
+    q /= np.linalg.norm(q)
+    return q if q[3] >= 0.0 else -q
+
+
+def matrix_from_quat(q: FloatArray) -> FloatArray:
+    """One (4,) unit quaternion (x, y, z, w) -> (3, 3) rotation (numpy only)."""
+    x, y, z, w = (float(c) for c in q)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 # The same operations on component-major arrays: quaternions (4, N) with rows x, y, z, w and
