@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import zipfile
 from collections import Counter
-from datetime import datetime
+from datetime import UTC
 from pathlib import Path
 
 import numpy as np
@@ -69,12 +69,8 @@ def test_images_are_at_10_hz_and_ground_truth_at_image_times(demo: BenchmarkFold
     np.testing.assert_array_equal(gt.t_ns, stamps)
     # Host-clock epochs of the local (UTC+8) start time in the session name.
     start = demo.session(name).start_time
-    assert abs(stamps[0] / 1e9 - (start.timestamp() - 8 * 3600 + _local_offset_s(start))) < 1.0
-
-
-def _local_offset_s(when: datetime) -> float:
-    # datetime.timestamp() of a naive value assumes the machine's zone; undo it.
-    return float(when.astimezone().utcoffset().total_seconds())  # type: ignore[union-attr]
+    epoch_s = start.replace(tzinfo=UTC).timestamp() - 8 * 3600
+    assert 0.0 <= stamps[0] / 1e9 - epoch_s < 1.0
 
 
 def test_same_seed_gives_byte_identical_output(demo: BenchmarkFolder, tmp_path: Path) -> None:
