@@ -6,7 +6,8 @@ FROM python:3.11-slim
 ENV PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
     PIP_NO_CACHE_DIR=1 \
-    PIP_DISABLE_PIP_VERSION_CHECK=1
+    PIP_DISABLE_PIP_VERSION_CHECK=1 \
+    MPLCONFIGDIR=/tmp/matplotlib
 
 WORKDIR /srv/drivebench
 
@@ -16,10 +17,8 @@ RUN mkdir -p app worker && touch app/__init__.py worker/__init__.py \
     && pip install . \
     && pip uninstall -y drivebench
 
-COPY app ./app
-COPY worker ./worker
-COPY migrations ./migrations
-COPY alembic.ini ./
+# The whole checkout (minus .dockerignore): app/, worker/, migrations/, templates/, static/, ...
+COPY . .
 # Editable install: the migrations and templates are read from this checkout.
 RUN pip install --no-deps -e . \
     && useradd --system --uid 10001 --home-dir /srv/drivebench drivebench

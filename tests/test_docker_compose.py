@@ -61,9 +61,14 @@ def test_every_application_image_is_built_from_the_repository_dockerfile(
     dockerfile = (ROOT / "Dockerfile").read_text(encoding="utf-8")
     for name in APP_SERVICES:
         assert services[name]["build"] == ".", name
-    # The image carries what `drivebench db upgrade` reads at run time.
-    for needed in ("COPY app ", "COPY worker ", "COPY migrations ", "pip install"):
-        assert needed in dockerfile, needed
+    # The image carries the whole checkout (what `drivebench db upgrade` reads at run time), minus
+    # local state and caches.
+    assert "COPY . ." in dockerfile and "pip install --no-deps -e ." in dockerfile
+    ignored = (ROOT / ".dockerignore").read_text(encoding="utf-8").split()
+    for entry in (".venv", ".git", "drivebench-data"):
+        assert entry in ignored, entry
+    for kept in ("app", "worker", "migrations"):
+        assert kept not in ignored, kept
 
 
 def test_commands_are_real_drivebench_commands(services: dict[str, dict[str, Any]]) -> None:
