@@ -227,14 +227,26 @@ def relative_errors(
 Components = tuple[FloatArray, ...]
 
 
+def _as_slice(index: IndexArray) -> IndexArray | slice:
+    """An evenly spaced index array as the equivalent slice (a view instead of a gathered copy):
+    frame pairs (i, i + Δ) and consecutive chains are, and they are the common case."""
+    if index.size < 2:
+        return index
+    step = int(index[1] - index[0])
+    if step <= 0 or not bool(np.all(np.diff(index) == step)):
+        return index
+    return slice(int(index[0]), int(index[-1]) + 1, step)
+
+
 def _relative_motion(
     positions: FloatArray, quat: FloatArray, i: IndexArray, j: IndexArray
 ) -> tuple[Components, Components]:
     """T_i⁻¹ T_j for (3, N) / (4, N) poses at index pairs: translation R_iᵀ(p_j − p_i) and rotation
     q_i⁻¹ ⊗ q_j, as tuples of (K,) component arrays (no stacking: fewer copies over 10^6 pairs)."""
-    ax, ay, az, aw = quat[:, i]
-    bx, by, bz, bw = quat[:, j]
-    vx, vy, vz = positions[:, j] - positions[:, i]
+    si, sj = _as_slice(i), _as_slice(j)
+    ax, ay, az, aw = quat[:, si]
+    bx, by, bz, bw = quat[:, sj]
+    vx, vy, vz = positions[:, sj] - positions[:, si]
     # rotate v by q_i⁻¹ = (−a_v, a_w): v + 2 a_w (u × v) + 2 u × (u × v), u = −a_v
     cx = 2.0 * (az * vy - ay * vz)
     cy = 2.0 * (ax * vz - az * vx)
