@@ -7,10 +7,11 @@ import importlib.util
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from app.cli import main
-from app.scoring.formats import format_trajectory
+from app.scoring.formats import read_trajectory
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
@@ -24,9 +25,13 @@ def load_generator() -> object:
 
 
 def test_shipped_examples_are_reproduced_by_the_generator() -> None:
+    # Equal to rounding: libm / SIMD cos and sin may differ in the last bit between CPUs.
     gt, est = load_generator().make()  # type: ignore[attr-defined]
-    assert (EXAMPLES / "groundtruth.txt").read_text() == format_trajectory(gt, "tum")
-    assert (EXAMPLES / "estimate.txt").read_text() == format_trajectory(est, "tum")
+    for name, generated in (("groundtruth.txt", gt), ("estimate.txt", est)):
+        shipped = read_trajectory(EXAMPLES / name)
+        assert shipped.t_ns.tolist() == generated.t_ns.tolist()
+        np.testing.assert_allclose(shipped.positions, generated.positions, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(shipped.quat_xyzw, generated.quat_xyzw, rtol=0, atol=1e-12)
 
 
 def test_readme_first_command_scores_the_examples(capsys: pytest.CaptureFixture[str]) -> None:
