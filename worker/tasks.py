@@ -4,11 +4,11 @@
 it in a first, committed transaction (`app.submissions.scoring.claim_submission`: `running`, lease,
 `attempts + 1`), then validates every file, scores and stores in a second one
 (`app.submissions.scoring.score_submission`); a bad file ends as `rejected` inside that call and is
-never retried. Only named transient infrastructure
-faults (a dropped or refused database connection, a locked SQLite file, a broker connection error)
-are retried, with exponential backoff and jitter; anything else is a bug or a deterministic failure:
-it is logged and left to the sweeper, which re-queues the submission when its lease expires and marks
-it `failed` with the reason after `MAX_ATTEMPTS` claims.
+never retried. Only named transient infrastructure faults (a dropped or refused database
+connection, a locked SQLite file, a broker connection error) are retried, with exponential backoff
+and jitter; anything else is a bug or a deterministic failure: it is logged, the lease is ended at
+once, and the sweeper re-queues the submission on its next pass and marks it `failed` with the
+reason after `MAX_ATTEMPTS` claims.
 
 `submissions.sweep()` runs the sweeper once (Celery beat schedules it; `drivebench sweeper` loops it).
 """
@@ -19,6 +19,7 @@ import logging
 import os
 import random
 import socket
+from datetime import UTC, datetime
 from typing import Any
 
 import kombu.exceptions
@@ -93,6 +94,31 @@ def take_over_own_lease(db: Session, submission_id: int, identity: str) -> bool:
     return True
 
 
+def release_lease(db: Session, submission_id: int, identity: str, now: datetime) -> bool:
+    """After a non-transient failure: end this worker's lease now, so the next sweeper pass
+    re-queues the submission (counting the attempt) instead of waiting for the lease to expire."""
+    submission = SubmissionRepository(db).get_for_update(submission_id)
+    if (
+        submission is None
+        or submission.status != SubmissionStatus.RUNNING
+        or submission.worker_id != identity
+    ):
+        return False
+    submission.lease_expires_at = now
+    db.flush()
+    return True
+
+
+def _release_after_failure(settings: Settings, submission_id: int, identity: str) -> None:
+    try:
+        with process_database.get(settings).session() as db:
+            lock_for_write(db)
+            release_lease(db, submission_id, identity, datetime.now(UTC))
+    except Exception:
+        # The database is what failed: the lease then simply expires on its own.
+        logger.exception("could not release the lease of submission %s", submission_id)
+
+
 def run_score_submission(settings: Settings, submission_id: int, *, worker_id: str) -> dict[str, Any]:
     """One scoring attempt: claim, committed on its own, then score and store in a second transaction.
 
@@ -144,9 +170,11 @@ def register_tasks(celery: Celery) -> None:
             summary = run_score_submission(settings_of(self), int(submission_id), worker_id=worker_id)
         except Exception as exc:
             if not is_transient(exc):
-                # Deterministic or unknown: retrying now would fail the same way. The submission
-                # keeps its lease; the sweeper re-queues it on expiry and fails it after N attempts.
-                logger.exception("scoring submission %s failed (not retried)", submission_id)
+                # Deterministic or unknown (a bug, corrupt storage, the soft time limit): retrying
+                # now would fail the same way. The lease ends now; the sweeper re-queues the
+                # submission (a new attempt) and fails it with the reason after MAX_ATTEMPTS.
+                logger.exception("scoring submission %s failed (not retried by this task)", submission_id)
+                _release_after_failure(settings_of(self), int(submission_id), worker_id)
                 raise
             countdown = retry_countdown_s(self.request.retries)
             logger.warning(

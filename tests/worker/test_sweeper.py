@@ -22,7 +22,7 @@ import pytest
 from app.accounts import service as accounts
 from app.core.db import Database
 from app.core.queue import SCORE_SUBMISSION_TASK, TaskQueue
-from app.models import Submission, SubmissionStatus, utcnow
+from app.models import StoredFile, Submission, SubmissionStatus, utcnow
 from app.submissions import service as submissions
 from tests.e2e.procs import ROOT, Proc, alive, descendants, drivebench, wait_for, worker_argv, worker_ready
 from tests.e2e.stack import create_submission, service_env, settings_for, submission_row, wait_status
@@ -201,3 +201,45 @@ def test_celery_beat_schedules_the_sweep_on_the_workers(
     finally:
         beat.stop()
         worker.stop()
+
+
+def test_a_submission_that_keeps_crashing_its_task_fails_after_max_attempts(
+    prepared: PreparedService, redis_broker: str, tmp_path: Path
+) -> None:
+    # Corrupt storage is no bad input and no transient fault: each claim crashes, the task ends its
+    # lease, the sweeper loop re-queues it, and the third crash makes it `failed`, quota untouched.
+    env = service_env(prepared.database_url, redis_broker, tmp_path / "data", MAX_ATTEMPTS=str(MAX_ATTEMPTS))
+    settings = settings_for(prepared.database_url, redis_broker, prepared.root)
+    before = _remaining_today(prepared.database_url)
+    submission_id = create_submission(settings, trajectory_archive(scale=1.01), method="corrupt", send=False)
+    # Sent only once the file is corrupted (below), as the API would have sent it.
+    row = submission_row(prepared.database_url, submission_id)
+    database = Database(prepared.database_url)
+    try:
+        with database.session() as db:
+            stored = db.get(StoredFile, row.archive_file_id)
+            assert stored is not None
+            stored.data = b"this is not zlib data"
+    finally:
+        database.dispose()
+    queue = TaskQueue(redis_broker)
+    try:
+        queue.send(SCORE_SUBMISSION_TASK, [submission_id])
+    finally:
+        queue.close()
+
+    worker = Proc("crash-worker", worker_argv("crash@test"), env, tmp_path / "logs")
+    sweeper = Proc("sweeper", drivebench("sweeper", "--interval", "0.5"), env, tmp_path / "logs")
+    try:
+        wait_for(lambda: worker_ready(worker), timeout_s=60, what="worker ready")
+        row = wait_status(
+            prepared.database_url, submission_id, {"failed", "scored", "rejected"}, timeout_s=90
+        )
+    finally:
+        sweeper.stop()
+        worker.stop()
+    assert row.status == SubmissionStatus.FAILED
+    assert row.attempts == MAX_ATTEMPTS
+    assert row.error is not None and f"after {MAX_ATTEMPTS} attempts" in row.error
+    assert worker.log().count(f"scoring submission {submission_id} failed (not retried by this task)") == 3
+    assert _remaining_today(prepared.database_url) == before
