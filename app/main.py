@@ -4,7 +4,8 @@ Run it with `uvicorn --factory app.main:create_app` (or `drivebench api`). Nothi
 import time; the engine and the Celery client are created lazily per process and closed on shutdown.
 
 Errors: every expected failure is an `HTTPError` (4xx with `{"error": code, "detail": text}`),
-request validation failures are 422 in the same shape, a database that is down or locked is 503,
+request validation failures are 422 in the same shape, a uniqueness race is 409, a database that
+is down or locked is 503,
 and only a real bug reaches the catch-all, which logs it and returns a generic 500 JSON.
 """
 
@@ -19,7 +20,7 @@ from typing import Any
 from fastapi import APIRouter, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
-from sqlalchemy.exc import DisconnectionError, OperationalError
+from sqlalchemy.exc import DisconnectionError, IntegrityError, OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeout
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
@@ -127,6 +128,14 @@ def install_error_handlers(app: FastAPI) -> None:
             503, "unavailable", "the database is busy or unreachable; retry shortly", {"Retry-After": "5"}
         )
 
+    async def integrity_conflict(_: Request, exc: Exception) -> JSONResponse:
+        # A uniqueness race the services could not see coming (two concurrent creations of the same
+        # name): the transaction was rolled back, so retrying is safe.
+        log.info("integrity conflict: %s", exc)
+        return error_response(
+            409, "conflict", "the request conflicts with a concurrent change (a duplicate); retry it"
+        )
+
     async def internal_error(request: Request, exc: Exception) -> JSONResponse:
         reference = uuid.uuid4().hex[:12]
         log.error("internal error %s on %s %s", reference, request.method, request.url.path, exc_info=exc)
@@ -139,6 +148,7 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(ScoringError, scoring_error)
     app.add_exception_handler(RequestValidationError, validation_error)
     app.add_exception_handler(StarletteHTTPException, starlette_http)
+    app.add_exception_handler(IntegrityError, integrity_conflict)
     for unavailable in (OperationalError, DisconnectionError, PoolTimeout):
         app.add_exception_handler(unavailable, database_unavailable)
     app.add_exception_handler(Exception, internal_error)

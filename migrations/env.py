@@ -37,6 +37,9 @@ def _run(connection: Connection) -> None:
         target_metadata=target_metadata,
         render_as_batch=connection.dialect.name == "sqlite",
         compare_type=True,
+        # SQLite can roll DDL back too (app.core.db lets SQLAlchemy emit BEGIN): a failed
+        # migration leaves the schema as it was, on both backends.
+        transactional_ddl=True,
     )
     with context.begin_transaction():
         context.run_migrations()

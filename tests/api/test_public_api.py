@@ -8,9 +8,13 @@ from typing import Any
 import numpy as np
 import pytest
 from fastapi import FastAPI
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.benchmarks.naming import session_to_filename
+from app.core.deps import SessionDep, TasksDep
+from app.core.errors import Conflict
+from app.models import User, utcnow
 from app.submissions.scoring import score_submission
 from tests.service_helpers import (
     ALL_SESSIONS,
@@ -19,6 +23,7 @@ from tests.service_helpers import (
     groundtruth,
     load_tiny,
     make_user,
+    queued_tasks,
     token_for,
     trajectory_archive,
     upload,
@@ -207,3 +212,27 @@ def test_a_real_bug_is_a_generic_logged_500_without_a_stack_trace(
     assert body["error"] == "internal_error" and "secret" not in body["detail"]
     assert "reference" in body["detail"]
     assert any("internal error" in r.message for r in caplog.records)
+
+
+def test_tasks_are_published_only_after_the_request_commits(
+    client: Any, loaded: Session, broker: Any
+) -> None:
+    app: FastAPI = client.app
+
+    @app.post("/api/v1/test-task/{outcome}")
+    def buffered(outcome: str, db: SessionDep, tasks: TasksDep) -> dict[str, str]:
+        db.add(User(name=f"u-{outcome}", email=f"{outcome}@x.org", password_hash="h", created_at=utcnow()))
+        tasks.score_submission(41 if outcome == "ok" else 42)
+        if outcome == "refused":
+            raise Conflict("refused after buffering")
+        if outcome == "commit-fails":
+            db.add(User(name="u-ok", email="dup@x.org", password_hash="h", created_at=utcnow()))
+        return {"outcome": outcome}
+
+    assert client.post("/api/v1/test-task/ok").status_code == 200
+    assert client.post("/api/v1/test-task/refused").status_code == 409
+    failed_commit = client.post("/api/v1/test-task/commit-fails")  # duplicate user name at commit
+    assert failed_commit.status_code == 409 and failed_commit.json()["error"] == "conflict"
+    assert queued_tasks(broker) == [("scoring.score_submission", [41])]
+    loaded.rollback()
+    assert sorted(loaded.scalars(select(User.name)).all()) == ["u-ok"]
