@@ -355,3 +355,35 @@ def test_quota_refusal_is_429_with_retry_after_and_is_recorded(client: Any, setu
     assert _count_submissions(db) == 1 and len(queued_tasks(broker)) == 1
     kinds = db.scalars(select(RuleEvent.kind).order_by(RuleEvent.id)).all()
     assert kinds == ["accepted", "quota_refused"]
+
+
+def test_parallel_http_uploads_cannot_exceed_the_daily_limit(api_settings: Any, setup: Any) -> None:
+    import threading
+
+    from fastapi.testclient import TestClient
+    from sqlalchemy import update
+
+    from app.main import create_app
+    from app.models import Track
+
+    db, alice, _ = setup
+    db.execute(update(Track).values(max_per_day=2, min_gap_s=None))
+    db.commit()
+    app = create_app(api_settings)
+    content = trajectory_archive()
+    codes: list[int] = []
+    lock = threading.Lock()
+
+    def one(i: int) -> None:
+        client = TestClient(app)  # one client (and event loop portal) per thread
+        code = upload(client, alice, content, method=f"m{i}").status_code
+        with lock:
+            codes.append(code)
+
+    threads = [threading.Thread(target=one, args=(i,)) for i in range(6)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(timeout=120)
+    assert sorted(codes) == [202, 202, 429, 429, 429, 429]
+    assert _count_submissions(db) == 2
