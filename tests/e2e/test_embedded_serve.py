@@ -4,7 +4,7 @@ filesystem transport, driven only through HTTP and the `drivebench submit/status
 First start: demo benchmark generated and loaded, baselines scored and published, admin token
 printed once. A submission made with that token is scored and ranked; a worker killed with SIGKILL
 is restarted by the supervisor; SIGINT stops every process; a restart keeps all data and does not
-regenerate anything.
+regenerate anything; a supervisor killed with SIGKILL takes its children with it.
 """
 
 from __future__ import annotations
@@ -193,3 +193,15 @@ def test_serve_scores_ranks_restarts_workers_stops_cleanly_and_keeps_data(tmp_pa
         wait_for(lambda: not any(alive(pid) for pid in tree), timeout_s=15, what="every child to exit")
     finally:
         again.kill()
+
+    # Even a supervisor killed with SIGKILL leaves no orphan: its children die with it (PDEATHSIG).
+    third = Serve(data_dir, port)
+    try:
+        third.line_with("drivebench is running at", timeout_s=120)
+        tree = descendants(third.popen.pid)
+        assert len(tree) >= 4  # api, worker, its pool process, sweeper
+        third.popen.send_signal(signal.SIGKILL)
+        third.popen.wait(timeout=10)
+        wait_for(lambda: not any(alive(pid) for pid in tree), timeout_s=30, what="orphans to exit")
+    finally:
+        third.kill()
