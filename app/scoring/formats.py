@@ -207,30 +207,29 @@ def _is_finite_number(token: str) -> bool:
 
 
 _MAX_SPLICED_COMMENTS = 64
-_FIRST_TOKEN = re.compile(rb"\S+")
-_LINE_FIRST_TOKEN = re.compile(rb"\n(\S+)")
 _EUROC_HEADER = re.compile(rb"\A(\s*)(?![nN][aA][nN]|[iI][nN][fF])[A-Za-z_][^\n]*")
 
 
 def _strip_comments(data: bytes) -> bytes:
-    """Drop `#` to end of line (keeping the newline, so line numbers stay); cheap for a few comments."""
-    count = data.count(b"#")
-    if count == 0:
-        return data
-    if count > _MAX_SPLICED_COMMENTS:
-        return re.sub(rb"#[^\n]*", b"", data)
+    """Drop `#` to end of line (keeping the newline, so line numbers stay); one pass over the
+    buffer for the usual few comments (a header), a regex for many."""
     pieces: list[bytes] = []
     pos = 0
     while True:
         hash_at = data.find(b"#", pos)
         if hash_at < 0:
-            pieces.append(data[pos:])
             break
+        if len(pieces) >= _MAX_SPLICED_COMMENTS:
+            return re.sub(rb"#[^\n]*", b"", data)
         pieces.append(data[pos:hash_at])
         end = data.find(b"\n", hash_at)
         if end < 0:
+            pos = len(data)
             break
         pos = end
+    if not pieces:
+        return data
+    pieces.append(data[pos:])
     return b"".join(pieces)
 
 
@@ -275,30 +274,59 @@ def _fast_table(data: bytes, layout: _Layout) -> _Table:
     lines = content + 1
     if layout.time_digits is None:
         return _Table(None, values, lines)
-    tokens: list[bytes] = _LINE_FIRST_TOKEN.findall(body)
-    first = _FIRST_TOKEN.match(body)
-    if first is not None:
-        tokens.insert(0, first.group())
-    if len(tokens) != content.size:
-        raise _FastPathMiss  # a line starts with whitespace
+    tokens = _first_tokens(body, content)
+    if tokens is None:
+        raise _FastPathMiss  # a line starts with whitespace, or a time token is very long
     t_ns = _exact_time_ints(tokens, layout.time_digits)
     if t_ns is None:
-        return _Table([token.decode("ascii") for token in tokens], values, lines)
+        texts = [token.decode("ascii") for token in tokens.view(f"S{tokens.shape[1]}").ravel().tolist()]
+        return _Table(texts, values, lines)
     return _Table(None, values, lines, t_ns)
 
 
-def _exact_time_ints(tokens: list[bytes], digits: int) -> IntArray | None:
-    """Plain unsigned decimals (digits, at most one point, at most `digits` decimals) -> exact int64
-    of value * 10^digits, vectorised on the bytes; None when some token needs the general path.
+_TOKEN_WINDOW = 32
+
+
+def _first_tokens(body: bytes, content: IntArray) -> NDArray[np.uint8] | None:
+    """(R, W) bytes of the first token of each content line (0-based line numbers `content`),
+    NUL-padded; None when a content line starts with whitespace or a token exceeds W bytes.
+
+    Line starts come from the newline positions, the W bytes after each from a sliding-window view
+    of the buffer (one gather of R rows, no per-line Python)."""
+    arr = np.frombuffer(body, dtype=np.uint8)
+    newlines = np.flatnonzero(arr == 10)
+    line_starts = np.concatenate(([0], newlines + 1))
+    starts = line_starts[content]
+    W = _TOKEN_WINDOW
+    rows = np.empty((starts.size, W), dtype=np.uint8)
+    n_inside = int(np.searchsorted(starts, arr.size - W, side="right"))  # starts are increasing
+    if n_inside:
+        rows[:n_inside] = np.lib.stride_tricks.sliding_window_view(arr, W)[starts[:n_inside]]
+    for k in range(n_inside, starts.size):  # the last few lines of the file
+        rows[k] = np.frombuffer(body[starts[k] : starts[k] + W].ljust(W, b" "), dtype=np.uint8)
+    is_space = rows <= 32
+    if bool(is_space[:, 0].any()):
+        return None
+    ends = np.argmax(is_space, axis=1)
+    if not bool(is_space[np.arange(starts.size), ends].all()):
+        return None  # no separator within W bytes
+    np.multiply(rows, np.arange(W) < ends[:, None], out=rows)  # NUL after each token
+    return rows
+
+
+def _exact_time_ints(M: NDArray[np.uint8], digits: int) -> IntArray | None:
+    """(N, W) NUL-padded plain unsigned decimals (digits, at most one point, at most `digits`
+    decimals) -> exact int64 of value * 10^digits, vectorised on the bytes; None when some token
+    needs the general path.
 
     Tokens are grouped by (length, position of the point) — one group for fixed-format files — and
-    each group's integer and fraction digits are cut out as byte columns and cast to int64.
+    each group's integer and fraction digits are cut out as byte columns and combined by Horner's
+    rule in int64.
     """
-    S = np.array(tokens, dtype="S")
-    width = S.dtype.itemsize
-    if S.size == 0 or width > 40:
+    width = M.shape[1]
+    if M.shape[0] == 0:
         return None
-    M = S.view(np.uint8).reshape(-1, width)
+    S = np.ascontiguousarray(M).view(f"S{width}").ravel()
     length = np.strings.str_len(S)
     dot = np.strings.find(S, b".")
     key = length * 64 + (dot + 1)

@@ -285,6 +285,23 @@ def test_fast_and_line_by_line_paths_agree(fmt: str, header: str) -> None:
     np.testing.assert_array_equal(fast.values[:, 1:], slow.values[:, 1:])
 
 
+def test_first_tokens_near_the_end_of_a_short_buffer() -> None:
+    # the sliding window cannot reach the last lines: they are copied one by one
+    traj = parse_trajectory("1 0 0 0 0 0 0 1\n2.5 0 0 0 0 0 0 1")
+    assert traj.t_ns.tolist() == [1_000_000_000, 2_500_000_000]
+
+
+def test_mixed_timestamp_widths_are_grouped() -> None:
+    rows = [f"{t} 0 0 0 0 0 0 1" for t in ("9.5", "10", "10.25", "100.125", "1000.000000001")]
+    assert parse_trajectory("\n".join(rows)).t_ns.tolist() == [
+        9_500_000_000,
+        10_000_000_000,
+        10_250_000_000,
+        100_125_000_000,
+        1_000_000_000_001,
+    ]
+
+
 def test_fast_path_hands_over_on_unusual_input() -> None:
     layout = formats._LAYOUTS[formats.TrajectoryFormat.TUM]
     for text in (" 1 0 0 0 0 0 0 1\n", "1 nan 0 0 0 0 0 1\n", "1 0 0 0 0 0 0 1\n2 0 0 0 0 0 1\n", "1,0\n"):
@@ -294,9 +311,14 @@ def test_fast_path_hands_over_on_unusual_input() -> None:
     assert parse_trajectory(" 1 0 0 0 0 0 0 1\n").t_ns.tolist() == [1_000_000_000]
 
 
+def token_matrix(tokens: list[str]) -> np.ndarray:
+    S = np.array([t.encode() for t in tokens], dtype="S")
+    return S.view(np.uint8).reshape(len(tokens), S.dtype.itemsize)
+
+
 def test_exact_time_ints_vectorised_equals_decimal() -> None:
     tokens = ["0", "1.5", "1403636579.763555527", "12.", "999999999.000000001", "7.1"]
-    got = formats._exact_time_ints([t.encode() for t in tokens], 9)
+    got = formats._exact_time_ints(token_matrix(tokens), 9)
     assert got is not None
     assert got.tolist() == [
         0,
@@ -307,7 +329,7 @@ def test_exact_time_ints_vectorised_equals_decimal() -> None:
         7_100_000_000,
     ]
     for unusual in (["-1.5"], ["1e3"], ["1.0000000001"], [".5"], ["1.2.3"]):
-        assert formats._exact_time_ints([t.encode() for t in unusual], 9) is None
+        assert formats._exact_time_ints(token_matrix(unusual), 9) is None
 
 
 def test_fast_path_declines_mixed_column_counts_that_sum_right() -> None:
@@ -370,3 +392,11 @@ def test_parsers_raise_only_invalid_trajectory_file_on_bytes(data: bytes, fmt: s
 def test_parsers_raise_only_invalid_trajectory_file_on_text(text: str) -> None:
     with contextlib.suppress(InvalidTrajectoryFile):
         parse_trajectory(text)
+
+
+def test_strip_comments_keeps_newlines_for_few_and_many_comments() -> None:
+    assert formats._strip_comments(b"a#b\nc") == b"a\nc"
+    assert formats._strip_comments(b"#x") == b""
+    assert formats._strip_comments(b"1 2 # x\n3 # y") == b"1 2 \n3 "
+    many = b"\n".join([b"1 #c"] * 100)  # beyond the spliced count: the regex path
+    assert formats._strip_comments(many) == b"\n".join([b"1 "] * 100)
