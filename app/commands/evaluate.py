@@ -217,9 +217,29 @@ def _print_json(obj: dict[str, Any], out: TextIO) -> None:
 # evaluate
 
 
+def _keep_freed_memory() -> None:
+    """Ask glibc to serve large blocks from the heap and keep freed memory (mallopt).
+
+    Parsing a 10^6-pose file allocates a few 100 MB buffers one after the other; by default each
+    is a fresh mmap whose pages fault in one by one (about half the run time on a VM). Reusing the
+    heap halves the page faults. A no-op where glibc is absent; the numbers do not depend on it.
+    """
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6")
+    except OSError:
+        return
+    m_trim_threshold, m_top_pad, m_mmap_threshold = -1, -2, -3
+    libc.mallopt(m_mmap_threshold, 1 << 30)
+    libc.mallopt(m_trim_threshold, 1 << 30)
+    libc.mallopt(m_top_pad, 64 << 20)
+
+
 def run_evaluate(args: argparse.Namespace) -> int:
     from app.scoring.evaluation import evaluate_trajectory
 
+    _keep_freed_memory()
     options = options_from_args(args)
     ref = _load(args.ref, args.ref_format, _ref_times(args))
     est = _load(args.est, args.est_format, _est_times(args))
@@ -343,6 +363,7 @@ def run_evaluate_dir(args: argparse.Namespace) -> int:
     from app.scoring.errors import ScoringError
     from app.scoring.evaluation import evaluate_trajectory, pool_evaluations
 
+    _keep_freed_memory()
     options = options_from_args(args)
     refs = _trajectory_files(args.ref_dir)
     ests = _trajectory_files(args.est_dir)
