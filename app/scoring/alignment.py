@@ -70,10 +70,11 @@ def identity_alignment(method: Alignment = Alignment.NONE) -> AlignmentResult:
 
 
 def _check_spread(points: FloatArray, name: str, method: Alignment, planar: bool = False) -> None:
-    centred = points - points.mean(axis=0)
+    """Singular values of the centred (3, N) points (an SVD of N x 3 is cheap: QR first)."""
+    centred = points - points.mean(axis=1, keepdims=True)
     if planar:
-        centred = centred[:, :2]
-    sv = np.linalg.svd(centred, compute_uv=False)
+        centred = centred[:2]
+    sv = np.linalg.svd(centred.T, compute_uv=False)
     where = "in x-y" if planar else "in space"
     if not (sv[0] > 0.0):
         raise AlignmentError(f"{method.value} alignment undefined: {name} positions have zero spread {where}")
@@ -82,14 +83,15 @@ def _check_spread(points: FloatArray, name: str, method: Alignment, planar: bool
 
 
 def umeyama(est: FloatArray, ref: FloatArray, with_scale: bool) -> tuple[FloatArray, FloatArray, float]:
-    """Least-squares (R, t, s) with ref ≈ s R est + t; (N, 3) inputs. evo's arithmetic, vectorised."""
-    n = est.shape[0]
-    mean_x = est.mean(axis=0)
-    mean_y = ref.mean(axis=0)
-    x = est - mean_x
-    y = ref - mean_y
-    sigma_x = float(np.linalg.norm(x) ** 2) / n
-    cov_xy = (y.T @ x) / n
+    """Least-squares (R, t, s) with ref ≈ s R est + t; (3, N) inputs. evo's arithmetic, vectorised:
+    cross-covariance Σ (y − ȳ)(x − x̄)ᵀ / n, its SVD, the reflection fix, s = tr(D S) / σ_x²."""
+    n = est.shape[1]
+    mean_x = est.mean(axis=1)
+    mean_y = ref.mean(axis=1)
+    x = est - mean_x[:, None]
+    y = ref - mean_y[:, None]
+    sigma_x = float(np.einsum("ij,ij->", x, x)) / n
+    cov_xy = (y @ x.T) / n
     u, d, v = np.linalg.svd(cov_xy)
     if np.count_nonzero(d > np.finfo(d.dtype).eps) < 2:
         raise AlignmentError("alignment undefined: degenerate cross-covariance (rank < 2)")
@@ -103,12 +105,12 @@ def umeyama(est: FloatArray, ref: FloatArray, with_scale: bool) -> tuple[FloatAr
 
 
 def posyaw(est: FloatArray, ref: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """4-DOF (R_z(θ), t) minimising Σ ‖ref − (R_z est + t)‖²; (N, 3) inputs."""
-    mean_x = est.mean(axis=0)
-    mean_y = ref.mean(axis=0)
-    a = est[:, :2] - mean_x[:2]
-    b = ref[:, :2] - mean_y[:2]
-    h = a.T @ b  # 2x2: h[k, l] = Σ a_k b_l
+    """4-DOF (R_z(θ), t) minimising Σ ‖ref − (R_z est + t)‖²; (3, N) inputs."""
+    mean_x = est.mean(axis=1)
+    mean_y = ref.mean(axis=1)
+    a = est[:2] - mean_x[:2, None]
+    b = ref[:2] - mean_y[:2, None]
+    h = a @ b.T  # 2x2: h[k, l] = Σ a_k b_l
     sin_part = h[0, 1] - h[1, 0]
     cos_part = h[0, 0] + h[1, 1]
     if sin_part == 0.0 and cos_part == 0.0:
@@ -142,14 +144,17 @@ def fit_alignment(
         return AlignmentResult(method, 1.0, R, t)
     if n < 3:
         raise AlignmentError(f"{method.value} alignment needs at least 3 matched poses, got {n}")
+    # (3, N) from here: free when the caller passes transposed component-major arrays
+    ref_cm = np.ascontiguousarray(ref_positions.T)
+    est_cm = np.ascontiguousarray(est_positions.T)
     if method is Alignment.POSYAW:
-        _check_spread(est_positions, "estimate", method, planar=True)
-        _check_spread(ref_positions, "reference", method, planar=True)
-        R, t = posyaw(est_positions, ref_positions)
+        _check_spread(est_cm, "estimate", method, planar=True)
+        _check_spread(ref_cm, "reference", method, planar=True)
+        R, t = posyaw(est_cm, ref_cm)
         return AlignmentResult(method, 1.0, R, t)
-    _check_spread(est_positions, "estimate", method)
-    _check_spread(ref_positions, "reference", method)
-    R, t, s = umeyama(est_positions, ref_positions, with_scale=method is Alignment.SIM3)
+    _check_spread(est_cm, "estimate", method)
+    _check_spread(ref_cm, "reference", method)
+    R, t, s = umeyama(est_cm, ref_cm, with_scale=method is Alignment.SIM3)
     if not (np.isfinite(s) and s > 0.0):
         raise AlignmentError(f"sim3 alignment undefined: scale {s!r}")
     return AlignmentResult(method, s, R, t)
