@@ -70,20 +70,22 @@ FILESYSTEM_POLLING_INTERVAL_S = 0.2
 
 
 def filesystem_broker_dir(broker_url: str) -> Path | None:
-    """`filesystem:///abs/dir` → Path('/abs/dir'); None for any other broker URL."""
+    """`filesystem://localhost/abs/dir` (or `filesystem:///abs/dir`) → Path('/abs/dir'); None for any
+    other broker URL. The host part means nothing to the transport; naming one keeps kombu from
+    warning "No hostname was supplied" on every connection."""
     parts = urlsplit(broker_url)
     if parts.scheme != "filesystem":
         return None
     path = unquote(parts.path)
     if not path or path == "/":
         raise UserError(
-            f"BROKER_URL={broker_url!r}: the filesystem transport needs a folder, e.g. filesystem:///srv/broker"
+            f"BROKER_URL={broker_url!r}: the filesystem transport needs a folder, e.g. filesystem://localhost/srv/broker"
         )
     return Path(path)
 
 
 def filesystem_transport_options(broker_url: str) -> dict[str, Any] | None:
-    """kombu transport options for a `filesystem:///DIR` broker URL (None for other brokers).
+    """kombu transport options for a `filesystem://localhost/DIR` broker URL (None for other brokers).
 
     Every process that sends or receives (API, sweeper, workers) must use the same options. One folder
     serves both directions, so what a producer writes is what a consumer reads. Taken messages are
@@ -127,7 +129,7 @@ class EmbeddedConfig:
 
     @property
     def broker_url(self) -> str:
-        return f"filesystem://{self.data_dir / 'broker'}"
+        return f"filesystem://localhost{self.data_dir / 'broker'}"
 
     @property
     def benchmark_dir(self) -> Path:
@@ -633,6 +635,10 @@ def serve(config: EmbeddedConfig, out: Callable[[str], None] | None = None) -> i
                 emit(f"  user: {credentials['user']}")
                 emit(f"  password: {credentials['password']}")
                 emit(f"  api token: {credentials['token']}")
+                emit(
+                    f"  submit: drivebench submit ARCHIVE --track TRACK --method NAME --server {config.url} "
+                    "--token TOKEN --wait"
+                )
             broker_dir = config.data_dir / "broker"
             last_prune = last_publish = 0.0
             while not stop_requested:

@@ -112,8 +112,9 @@ def test_restart_backoff_doubles_on_consecutive_fast_exits(tmp_path: Path) -> No
 
 
 def test_filesystem_broker_url_maps_to_folders_under_it(tmp_path: Path) -> None:
-    url = f"filesystem://{tmp_path / 'broker'}"
+    url = f"filesystem://localhost{tmp_path / 'broker'}"
     assert filesystem_broker_dir(url) == tmp_path / "broker"
+    assert filesystem_broker_dir(f"filesystem://{tmp_path / 'broker'}") == tmp_path / "broker"
     assert filesystem_broker_dir("redis://127.0.0.1:6379/0") is None
     assert filesystem_transport_options("redis://127.0.0.1:6379/0") is None
     options = filesystem_transport_options(url)
@@ -131,7 +132,7 @@ def test_child_environment_points_every_process_at_the_data_dir(tmp_path: Path) 
     config = EmbeddedConfig(data_dir=tmp_path)
     env = child_environment(config, base={"PATH": "/usr/bin", "ENVIRONMENT": "test"})
     assert env["DATABASE_URL"] == f"sqlite:///{tmp_path}/drivebench.db"
-    assert env["BROKER_URL"] == f"filesystem://{tmp_path}/broker"
+    assert env["BROKER_URL"] == f"filesystem://localhost{tmp_path}/broker"
     assert env["DATA_DIR"] == str(tmp_path)
     assert env["ENVIRONMENT"] == "test"  # an explicit choice is kept
     assert len(env["SECRET_KEY"]) >= 32

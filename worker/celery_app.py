@@ -15,7 +15,7 @@ Configuration follows Celery's guidance for long, idempotent tasks (STYLE.md):
 - No database engine at import: `worker_process_init` creates one per pool process (a forked
   child must never reuse its parent's connections); `worker_process_shutdown` disposes of it.
 
-Embedded transport (`drivebench serve`): `BROKER_URL=filesystem:///ABS/DIR` uses kombu's filesystem
+Embedded transport (`drivebench serve`): `BROKER_URL=filesystem://localhost/ABS/DIR` uses kombu's filesystem
 transport with its message, control and processed folders under DIR (see `broker_transport_options`).
 Its limitations, from kombu 5.7's source: messages are files taken by an atomic rename, so each is
 delivered once; unacknowledged messages live only in the consuming worker's memory (restored to the

@@ -36,7 +36,7 @@ def _ping_nodes(settings: Settings, expected: int) -> set[str]:
 
 
 def test_two_embedded_workers_answer_ping_over_the_filesystem_transport(tmp_path: Path) -> None:
-    broker = f"filesystem://{tmp_path}/broker"
+    broker = f"filesystem://localhost{tmp_path}/broker"
     env = {**os.environ, "DATA_DIR": str(tmp_path), "BROKER_URL": broker}
     workers = _start_workers(env, tmp_path / "logs", ["fs1@test", "fs2@test"])
     try:
