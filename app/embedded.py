@@ -628,7 +628,10 @@ def serve(config: EmbeddedConfig, out: Callable[[str], None] | None = None) -> i
                 config, state, emit, token=credentials["token"] if credentials is not None else None
             )
             if not baselines.finished:
-                baselines.submit_all()
+                try:
+                    baselines.submit_all()
+                except UserError as exc:  # the service itself is up: report, keep serving
+                    emit(f"submitting the baselines failed: {exc}; they are retried on the next start")
             emit(f"drivebench is running at {config.url}  (data in {config.data_dir}; Ctrl-C stops)")
             if credentials is not None:
                 emit("admin account created; these credentials are shown only once:")
