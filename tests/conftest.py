@@ -6,8 +6,8 @@ file, a PostgreSQL `TEMPLATE` database); each test gets its own copy, so tests a
 commit, run threads and open several connections.
 
 Servers: PostgreSQL at TEST_POSTGRES_URL (default postgresql://postgres@127.0.0.1:5432/postgres,
-a maintenance database of a superuser) and Redis at TEST_REDIS_URL (default
-redis://127.0.0.1:6379/13, a database that no test worker consumes).
+a maintenance database of a superuser) and Redis at TEST_REDIS_URL (default redis://127.0.0.1:6379;
+each test that needs a broker claims an empty database of its own, `broker_url`).
 When one is unreachable: with CI=true the run FAILS, saying what to start; locally a throwaway
 server is started in a temp dir if its binaries exist (initdb/pg_ctl, redis-server), else it fails.
 Nothing is ever skipped.
@@ -36,7 +36,7 @@ from app.core.db import Database
 from app.core.settings import Settings
 
 DEFAULT_PG_URL = "postgresql://postgres@127.0.0.1:5432/postgres"
-DEFAULT_REDIS_URL = "redis://127.0.0.1:6379/13"
+DEFAULT_REDIS_URL = "redis://127.0.0.1:6379/0"
 PG_HINT = (
     "start it with `pg_ctlcluster 15 main start` (Debian) or `docker run -p 5432:5432 "
     "-e POSTGRES_HOST_AUTH_METHOD=trust postgres:15`, or set TEST_POSTGRES_URL to a superuser URL"
@@ -142,7 +142,7 @@ def postgres_admin_url() -> Iterator[str]:
 
 @pytest.fixture(scope="session")
 def redis_url() -> Iterator[str]:
-    """A Redis URL (database 15 by default) used as a real Celery broker by the tests."""
+    """The Redis server's URL; tests take a database of their own from it (`broker_url`)."""
     url = os.environ.get("TEST_REDIS_URL", DEFAULT_REDIS_URL)
     parts = urlsplit(url)
     if _port_open(parts.hostname or "127.0.0.1", parts.port or 6379):
@@ -166,7 +166,7 @@ def redis_url() -> Iterator[str]:
             pytest.fail(f"throwaway redis-server did not start on port {port}: {REDIS_HINT}")
         time.sleep(0.05)
     try:
-        yield f"redis://127.0.0.1:{port}/13"
+        yield f"redis://127.0.0.1:{port}/0"
     finally:
         proc.terminate()
         proc.wait(timeout=10)
@@ -246,28 +246,55 @@ def db(database: Database) -> Iterator[Session]:
 TEST_SECRET = "test-secret-key-that-is-long-enough-0123456789"
 
 
+REDIS_OWNER_KEY = "drivebench-test-owner"  # the same claim key as tests/e2e/procs.private_redis_db
+
+
 @pytest.fixture
-def api_settings(db_url: str, redis_url: str, tmp_path: Path) -> Settings:
-    """Settings of a test API: the test's database, Redis (database 13) as the broker."""
+def broker_url(redis_url: str) -> Iterator[str]:
+    """A Redis database of its own for this test: the first empty one among 1..14, claimed with an
+    owner key (SET NX, expiring) so that parallel runs and the worker tests never share a queue;
+    flushed afterwards."""
+    import uuid
+
+    import redis
+
+    parts = urlsplit(redis_url)
+    owner = uuid.uuid4().hex
+    for number in range(1, 15):
+        client = redis.Redis(host=parts.hostname or "127.0.0.1", port=parts.port or 6379, db=number)
+        try:
+            if client.dbsize() == 0 and client.set(REDIS_OWNER_KEY, owner, nx=True, ex=900):
+                try:
+                    yield parts._replace(path=f"/{number}").geturl()
+                finally:
+                    if client.get(REDIS_OWNER_KEY) == owner.encode():
+                        client.flushdb()
+                return
+        finally:
+            client.close()
+    pytest.fail(f"no free Redis database among 1..14 on {redis_url}")
+
+
+@pytest.fixture
+def api_settings(db_url: str, broker_url: str, tmp_path: Path) -> Settings:
+    """Settings of a test API: the test's database and its own Redis database as the broker."""
     return Settings(
         environment="test",
         secret_key=TEST_SECRET,
         data_dir=tmp_path / "data",
         database_url=db_url,
-        broker_url=redis_url,
+        broker_url=broker_url,
         worker_ping_timeout_s=0.2,
     )
 
 
 @pytest.fixture
-def broker(redis_url: str) -> Iterator[Any]:
-    """A Redis client on the broker database, emptied before and after the test."""
+def broker(broker_url: str) -> Iterator[Any]:
+    """A Redis client on the test's broker database (see `queued_tasks` in tests/service_helpers)."""
     import redis
 
-    client = redis.Redis.from_url(redis_url)
-    client.flushdb()
+    client = redis.Redis.from_url(broker_url)
     yield client
-    client.flushdb()
     client.close()
 
 

@@ -327,7 +327,7 @@ def test_admin_rescore_queues_only_entries_without_current_results(
     sub_id = upload(client, alice, trajectory_archive()).json()["id"]
     score_submission(db, sub_id, worker_id="w")
     db.commit()
-    broker.flushdb()
+    broker.delete("celery")
     assert client.post("/api/v1/admin/rescore", headers=admin, json={}).json() == {"queued": []}
     forced = client.post("/api/v1/admin/rescore", headers=admin, json={"track": "odometry", "force": True})
     assert forced.json() == {"queued": [sub_id]}

@@ -13,10 +13,10 @@ from tests.service_helpers import write_tiny_benchmark
 
 
 @pytest.fixture
-def env(monkeypatch: pytest.MonkeyPatch, tmp_path: Path, redis_url: str) -> str:
+def env(monkeypatch: pytest.MonkeyPatch, tmp_path: Path, broker_url: str) -> str:
     url = f"sqlite:///{tmp_path / 'cli.db'}"
     monkeypatch.setenv("DATABASE_URL", url)
-    monkeypatch.setenv("BROKER_URL", redis_url)
+    monkeypatch.setenv("BROKER_URL", broker_url)
     get_settings.cache_clear()
     yield url  # type: ignore[misc]
     get_settings.cache_clear()
