@@ -213,7 +213,6 @@ class Child:
     fast_exits: int = 0
     restarts: int = 0
     next_start_at: float = 0.0
-    pids: list[int] = field(default_factory=list)
 
     @property
     def running(self) -> bool:
@@ -249,7 +248,6 @@ class Supervisor:
                 preexec_fn=_die_with_parent,
             )
         child.started_at = time.monotonic()
-        child.pids.append(child.process.pid)
         self.out(f"started {child.name} (pid {child.process.pid}, log {child.log_path})")
 
     def poll(self, now: float | None = None) -> list[Child]:
@@ -289,12 +287,13 @@ class Supervisor:
                 process.wait(timeout=remaining)
             except subprocess.TimeoutExpired:
                 self.out(f"pid {process.pid} did not stop within {grace_s:g} s; killing it")
-        for child in self.children:
-            for pid in child.pids:
-                _kill_group(pid, signal.SIGKILL)
-            if child.process is not None:
-                with contextlib.suppress(subprocess.TimeoutExpired):
-                    child.process.wait(timeout=5)
+        for process in live:
+            # Whatever is left of the group (a pool process that outlived its worker, a leader that
+            # ignored SIGTERM). Only groups of children started here, whose leader was just waited
+            # for: exited children's groups were killed when poll() saw them exit.
+            _kill_group(process.pid, signal.SIGKILL)
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                process.wait(timeout=5)
 
 
 def _kill_group(pgid: int, sig: int) -> None:
