@@ -72,22 +72,36 @@ def retry_countdown_s(retries: int, rng: random.Random | None = None) -> float:
     return uniform(0.5, 1.0) * min(RETRY_CAP_S, RETRY_BASE_S * 2.0**retries)
 
 
-def worker_identity(hostname: str | None, task_id: str | None) -> str:
-    """`<celery node>/<pid>/<task id>`: who holds a submission's lease, stored in its row.
+def worker_identity(hostname: str | None, task_id: str | None, retries: int = 0) -> str:
+    """`<celery node>/<pid>/<task id>#<retry number>`: who holds a submission's lease (stored in its row).
 
-    The task id ends the string because a retry of the same task (same id, maybe another process
-    or host) must be able to take over its own lease instead of waiting for it to expire."""
-    return f"{hostname or socket.gethostname()}/{os.getpid()}/{task_id or 'direct'}"
+    The task id and retry number end the string so that a *retry* of the same task (same id, a
+    higher retry number, perhaps on another host) can take over the lease its earlier run took
+    before a transient fault, instead of waiting for it to expire."""
+    return f"{hostname or socket.gethostname()}/{os.getpid()}/{task_id or 'direct'}#{retries}"
+
+
+def _task_and_retry(identity: str) -> tuple[str, int] | None:
+    task, sep, retry = identity.rsplit("/", 1)[-1].rpartition("#")
+    if not sep or not retry.isdigit():
+        return None
+    return task, int(retry)
 
 
 def take_over_own_lease(db: Session, submission_id: int, identity: str) -> bool:
-    """If the submission is `running` under an earlier delivery of this same task (a transient-fault
-    retry), hand its lease to `identity`; True when it did. Call inside the claim transaction."""
-    task_id = identity.rsplit("/", 1)[-1]
+    """If the submission is `running` under an earlier run of this same task that ended in a
+    transient fault (same task id, lower retry number), hand its lease to `identity`; True when it
+    did. Call inside the claim transaction.
+
+    A redelivery of the same message (same task id *and* retry number: its worker died, e.g.
+    killed by the OOM killer) does not take over: the lease must expire and the sweeper count the
+    attempt, or a submission that kills its worker would be redelivered forever."""
+    mine = _task_and_retry(identity)
     submission = SubmissionRepository(db).get_for_update(submission_id)
-    if submission is None or submission.status != SubmissionStatus.RUNNING or not submission.worker_id:
+    if mine is None or submission is None or submission.status != SubmissionStatus.RUNNING:
         return False
-    if submission.worker_id == identity or submission.worker_id.rsplit("/", 1)[-1] != task_id:
+    holder = _task_and_retry(submission.worker_id or "")
+    if holder is None or holder[0] != mine[0] or holder[1] >= mine[1]:
         return False
     submission.worker_id = identity
     db.flush()
@@ -165,7 +179,7 @@ def register_tasks(celery: Celery) -> None:
 
     @celery.task(name=SCORE_TASK, bind=True, shared=False, acks_late=True, max_retries=MAX_TRANSIENT_RETRIES)
     def score_submission_task(self: Task, submission_id: int) -> dict[str, Any]:
-        worker_id = worker_identity(self.request.hostname, self.request.id)
+        worker_id = worker_identity(self.request.hostname, self.request.id, self.request.retries)
         try:
             summary = run_score_submission(settings_of(self), int(submission_id), worker_id=worker_id)
         except Exception as exc:

@@ -162,7 +162,7 @@ def test_after_max_attempts_a_submission_fails_with_its_reason_without_using_quo
         submission_id,
         status=SubmissionStatus.RUNNING.value,
         attempts=MAX_ATTEMPTS,
-        worker_id="gone@host/1/task-1",
+        worker_id="gone@host/1/task-1#0",
         lease_expires_at=utcnow() - timedelta(seconds=5),
     )
     database = Database(prepared.database_url)
@@ -175,7 +175,7 @@ def test_after_max_attempts_a_submission_fails_with_its_reason_without_using_quo
     row = submission_row(prepared.database_url, submission_id)
     assert row.status == SubmissionStatus.FAILED
     assert row.error is not None
-    assert f"after {MAX_ATTEMPTS} attempts" in row.error and "gone@host/1/task-1" in row.error
+    assert f"after {MAX_ATTEMPTS} attempts" in row.error and "gone@host/1/task-1#0" in row.error
     # A system fault never counts against the user.
     assert _remaining_today(prepared.database_url) == before
 

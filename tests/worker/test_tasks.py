@@ -3,7 +3,7 @@
 - a bad file is a deterministic failure: `rejected` with the file and line, one attempt, no retry;
 - a database that drops every connection for a while is a transient fault: the task retries with
   backoff and scores the submission once the database is back, without burning attempts;
-- a retry of the same task takes over its own lease (same task id, another process).
+- a retry of the same task takes over its own lease; a redelivery of the same message does not.
 """
 
 from __future__ import annotations
@@ -126,12 +126,10 @@ def test_a_dropped_database_connection_is_retried_until_the_database_is_back(
         proxy.close()
 
 
-def test_a_retry_of_the_same_task_takes_over_its_own_lease(prepared: PreparedService, worker: Proc) -> None:
+def test_only_a_retry_of_the_same_task_takes_over_its_lease(prepared: PreparedService, worker: Proc) -> None:
     settings = settings_for(prepared.database_url, prepared.broker_url, prepared.root)
     submission_id = create_submission(settings, trajectory_archive(scale=1.005), method="lease", send=False)
-    first = "w1@host/100/task-abc"
-    retry_elsewhere = "w2@other/200/task-abc"
-    another_task = "w3@host/300/task-xyz"
+    first = "w1@host/100/task-abc#0"
     database = Database(prepared.database_url)
     try:
         with database.session() as db:
@@ -139,14 +137,17 @@ def test_a_retry_of_the_same_task_takes_over_its_own_lease(prepared: PreparedSer
             assert row is not None
             row.status, row.worker_id = SubmissionStatus.RUNNING.value, first
         with database.session() as db:
-            assert take_over_own_lease(db, submission_id, another_task) is False
+            assert take_over_own_lease(db, submission_id, "w3@host/300/task-xyz#1") is False  # another task
             assert take_over_own_lease(db, submission_id, first) is False  # already ours
-            assert take_over_own_lease(db, submission_id, retry_elsewhere) is True
-        assert submission_row(prepared.database_url, submission_id).worker_id == retry_elsewhere
+            # The same message redelivered after its worker died: no take-over, the attempt counts.
+            assert take_over_own_lease(db, submission_id, "w2@other/200/task-abc#0") is False
+            assert take_over_own_lease(db, submission_id, "w2@other/200/task-abc#1") is True  # a retry
+        assert submission_row(prepared.database_url, submission_id).worker_id == "w2@other/200/task-abc#1"
         with database.session() as db:
             row = db.get(Submission, submission_id)
             assert row is not None
             row.status = SubmissionStatus.WITHDRAWN.value  # keep the shared worker out of it
     finally:
         database.dispose()
-    assert worker_identity("w@h", "t-1").endswith("/t-1") and worker_identity("w@h", "t-1").startswith("w@h/")
+    identity = worker_identity("w@h", "t-1", 2)
+    assert identity.startswith("w@h/") and identity.endswith("/t-1#2")
