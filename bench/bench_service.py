@@ -1,14 +1,14 @@
 """Time the service's data path on the demo benchmark: load, upload, score, rank.
 
-    .venv/bin/python bench/bench_service.py [--backend sqlite|postgresql|both] [--write]
+    .venv/bin/python bench/bench_service.py [--backend sqlite|postgresql|both] [--preset demo|paper] [--write]
 
-Generates the demo benchmark (seed 0) under bench/out/service/, then per backend, on a fresh
+Generates the benchmark (`--preset`, seed 0) under bench/out/service/, then per backend, on a fresh
 migrated database: `dataset load` (ground truth into the database), every generated baseline
 uploaded through the real HTTP API (FastAPI TestClient: multipart, quota lock, streamed storage,
 archive checks, commit, task published to a throwaway Redis database or, without Redis, discarded),
 scored by `score_submission` exactly as a worker does (claim, then score), and each leaderboard
 queried. PostgreSQL: TEST_POSTGRES_URL (default postgresql://postgres@127.0.0.1:5432/postgres).
-`--write` stores the report in bench/results/service.txt.
+`--write` stores the report in bench/results/service-<preset>.txt.
 """
 
 from __future__ import annotations
@@ -127,10 +127,11 @@ def run(backend: str, bench_dir: Path) -> list[str]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--backend", choices=["sqlite", "postgresql", "both"], default="both")
+    parser.add_argument("--preset", choices=["demo", "paper"], default="demo")
     parser.add_argument("--write", action="store_true")
     args = parser.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
-    bench_dir = OUT / "demo"
+    bench_dir = OUT / args.preset
     if not (bench_dir / "benchmark.yaml").exists():
         shutil.rmtree(bench_dir, ignore_errors=True)
         subprocess.run(
@@ -140,13 +141,13 @@ def main() -> int:
                 "generate",
                 str(bench_dir),
                 "--preset",
-                "demo",
+                args.preset,
             ],
             check=True,
             capture_output=True,
         )
     lines = [
-        "drivebench service data path on the demo benchmark (bench/bench_service.py)",
+        f"drivebench service data path on the {args.preset} benchmark (bench/bench_service.py)",
         f"host: {platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
         f"date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}",
     ]
@@ -155,7 +156,7 @@ def main() -> int:
     text = "\n".join(lines) + "\n"
     print(text, end="")
     if args.write:
-        (ROOT / "bench" / "results" / "service.txt").write_text(text, encoding="utf-8")
+        (ROOT / "bench" / "results" / f"service-{args.preset}.txt").write_text(text, encoding="utf-8")
     return 0
 
 

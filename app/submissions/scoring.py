@@ -32,7 +32,7 @@ from __future__ import annotations
 import json
 import logging
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import datetime, timedelta
 from typing import Any
 
@@ -357,8 +357,6 @@ def score_submission(
                     query_t_ns=queries,
                     reference_is_ground_truth=params.reference == "groundtruth",
                 )
-                from dataclasses import replace
-
                 strict_mode = (
                     PlaceRecMode.STRICT if options.mode is PlaceRecMode.PAPER else PlaceRecMode.PAPER
                 )
