@@ -243,3 +243,44 @@ def test_a_submission_that_keeps_crashing_its_task_fails_after_max_attempts(
     assert row.error is not None and f"after {MAX_ATTEMPTS} attempts" in row.error
     assert worker.log().count(f"scoring submission {submission_id} failed (not retried by this task)") == 3
     assert _remaining_today(prepared.database_url) == before
+
+
+def test_a_redelivered_message_after_a_lost_pool_process_does_not_loop(
+    prepared: PreparedService, redis_broker: str, tmp_path: Path
+) -> None:
+    # The pool process dies mid-task (as under the OOM killer): Celery requeues the message
+    # (task_reject_on_worker_lost) and the worker takes it again. That redelivery must find the
+    # live lease and back off; only the sweeper, after the lease, starts a new (counted) attempt.
+    settings = settings_for(prepared.database_url, redis_broker, prepared.root)
+    env = service_env(prepared.database_url, redis_broker, tmp_path / "data")
+    worker = Proc("oom-worker", worker_argv("oom@test"), env, tmp_path / "logs")
+    try:
+        wait_for(lambda: worker_ready(worker), timeout_s=60, what="worker ready")
+        with psycopg.connect(prepared.database_url) as blocker:
+            blocker.execute("LOCK TABLE session_results IN ACCESS EXCLUSIVE MODE")
+            submission_id = create_submission(settings, trajectory_archive(scale=1.011), method="oom")
+            wait_status(prepared.database_url, submission_id, {"running"}, timeout_s=60)
+            (pool_pid,) = descendants(worker.pid)
+            os.kill(pool_pid, signal.SIGKILL)
+            wait_for(lambda: "WorkerLostError" in worker.log(), timeout_s=30, what="the pool process loss")
+            # Let the dead process's server backend finish and notice its client is gone (it
+            # releases the row lock of its scoring transaction then).
+            blocker.rollback()
+        wait_for(lambda: "'action': 'busy'" in worker.log(), timeout_s=60, what="the redelivery to back off")
+        row = submission_row(prepared.database_url, submission_id)
+        assert (row.status, row.attempts) == ("running", 1)
+        assert "WorkerLostError" in worker.log()
+
+        _update(prepared.database_url, submission_id, lease_expires_at=utcnow() - timedelta(seconds=1))
+        database = Database(prepared.database_url)
+        queue = TaskQueue(redis_broker)
+        try:
+            report = sweep_once(database, settings, lambda sid: queue.send(SCORE_SUBMISSION_TASK, [sid]))
+        finally:
+            database.dispose()
+            queue.close()
+        assert report.resent == (submission_id,)
+        row = wait_status(prepared.database_url, submission_id, {"scored", "failed"}, timeout_s=60)
+        assert (row.status, row.attempts) == ("scored", 2)
+    finally:
+        worker.stop()
