@@ -88,6 +88,9 @@ def evaluate_trajectory(
     (no match: AssociationError; degenerate alignment: AlignmentError; no RPE pair: MetricError)."""
     if len(ref) == 0 or len(est) == 0:
         raise ScoringError("empty trajectory: nothing to evaluate")
+    for name, traj in (("reference", ref), ("estimate", est)):
+        if len(traj) > 1 and not bool(np.all(np.diff(traj.t_ns) > 0)):
+            raise ScoringError(f"{name} timestamps are not strictly increasing")
     match = associate(
         ref.t_ns,
         est.t_ns,

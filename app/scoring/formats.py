@@ -11,9 +11,12 @@ Formats (one pose per line; blank lines and `#` comments ignored):
 
 Timestamps become int64 nanoseconds straight from the decimal text (split at the point, never through
 a float). Every problem raises `InvalidTrajectoryFile` naming the file, the 1-based line and what is
-wrong. Parsing is vectorised: one regex pass checks the structure and captures the time column, one
-`np.fromstring` pass converts the numbers; only when that fast path meets something unusual does a
-line-by-line parser take over, which is also what produces the precise error messages.
+wrong. Parsing is vectorised on the file's bytes: one `np.fromstring` pass converts every number
+(newlines turned into NaN markers, so the number of columns of every line is checked exactly), and
+the time column's bytes are gathered at the line starts and converted to integers digit column by
+digit column. Only when that fast path meets something unusual (leading whitespace, NaN text, a bad
+line) does the line-by-line parser take over; it accepts the same files and produces the precise
+error messages.
 """
 
 from __future__ import annotations

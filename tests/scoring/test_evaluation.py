@@ -88,3 +88,12 @@ def test_options_validate_and_accept_strings() -> None:
     ):
         with pytest.raises(ScoringError):
             EvaluationOptions(**bad)  # type: ignore[arg-type]
+
+
+def test_unsorted_trajectories_built_in_code_are_rejected() -> None:
+    from app.scoring.trajectory import Trajectory
+
+    gt = ground_truth(50, seed=11)
+    shuffled = Trajectory.create(gt.t_ns[::-1], gt.positions[::-1], gt.quat_xyzw[::-1])
+    with pytest.raises(ScoringError, match="estimate timestamps are not strictly increasing"):
+        evaluate_trajectory(gt, shuffled)
