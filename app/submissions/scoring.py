@@ -66,6 +66,7 @@ from app.scoring.placerec import (
     evaluate_place_recognition,
     pool_place_recognition,
 )
+from app.scoring.placerec_recall import select_query_frames
 from app.scoring.trajectory import Trajectory
 from app.submissions import archive
 from app.submissions.repository import SubmissionRepository
@@ -199,15 +200,6 @@ def _parse_all(
             _Parsed(entry, file.member, parse_trajectory(text, fmt, source=file.member, times_ns=times))
         )
     return parsed
-
-
-def _query_times(stamps: np.ndarray[Any, Any], rate_hz: float) -> np.ndarray[Any, Any]:
-    """Image stamps subsampled to `rate_hz` (the 1 Hz query frames of absolute recall)."""
-    if stamps.shape[0] < 2:
-        return stamps
-    frame_s = float(np.median(np.diff(stamps))) / 1e9
-    step = max(1, round((1.0 / rate_hz) / frame_s)) if frame_s > 0 else 1
-    return stamps[::step]
 
 
 def _flat_trajectory_metrics(
@@ -349,7 +341,9 @@ def score_submission(
                 params = spec.place_recognition
                 options = spec.placerec_options()
                 reference = gt if params.reference == "groundtruth" else benchmarks.load_odometry(db, session)
-                queries = _query_times(benchmarks.load_image_timestamps(db, session), params.query_rate_hz)
+                queries = select_query_frames(
+                    benchmarks.load_image_timestamps(db, session), params.query_rate_hz
+                )
                 paper = evaluate_place_recognition(
                     reference,
                     item.trajectory,
