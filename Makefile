@@ -16,8 +16,8 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 lint: $(STAMP)
-	$(BIN)/ruff check app tests bench
-	$(BIN)/ruff format --check app tests bench
+	$(BIN)/ruff check app worker tests bench
+	$(BIN)/ruff format --check app worker tests bench
 
 typecheck: $(STAMP)
 	$(BIN)/mypy

@@ -374,7 +374,15 @@ class Baseline:
 
 
 #: Metadata keys of a baseline's `<method>.json` that are sent as submission form fields.
-BASELINE_FORM_FIELDS = ("description", "setting", "runtime_s", "hardware", "paper_url", "code_url")
+BASELINE_FORM_FIELDS = (
+    "description",
+    "setting",
+    "monocular",
+    "runtime_s",
+    "hardware",
+    "paper_url",
+    "code_url",
+)
 
 
 def find_baselines(benchmark_dir: Path) -> list[Baseline]:

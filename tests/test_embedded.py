@@ -171,7 +171,7 @@ def test_find_baselines_reads_the_generator_layout(tmp_path: Path) -> None:
     ]
     assert found[0].archive == (tmp_path / "baselines" / "odometry" / "wheel-odometry.zip").resolve()
     assert found[0].metadata == {"description": "encoders only", "setting": "wheel"}
-    assert found[1].metadata == {}
+    assert found[1].metadata == {"monocular": "False"}  # a declared scale-free method gets Sim(3)
     assert find_baselines(tmp_path / "nowhere") == []
     (tmp_path / "baselines" / "odometry" / "broken.json").write_text("{\n  oops")
     with pytest.raises(UserError, match=r"broken.json: line 2: not valid JSON"):

@@ -37,7 +37,7 @@ class Settings(BaseSettings):
     )
     broker_url: str = Field(
         default="",
-        description="Celery broker URL; default kombu's SQLAlchemy transport on DATA_DIR/broker.db",
+        description="Celery broker URL; default kombu's filesystem transport in DATA_DIR/broker",
     )
     secret_key: str = DEFAULT_SECRET_KEY
     sql_echo: bool = False
@@ -66,7 +66,8 @@ class Settings(BaseSettings):
         if not self.database_url:
             self.database_url = f"sqlite:///{(self.data_dir / 'drivebench.db').resolve()}"
         if not self.broker_url:
-            self.broker_url = f"sqla+sqlite:///{(self.data_dir / 'broker.db').resolve()}"
+            # The filesystem transport, as `serve` uses: it answers Celery pings (health counts workers).
+            self.broker_url = f"filesystem://localhost{(self.data_dir / 'broker').resolve()}"
         if self.environment != Environment.DEVELOPMENT and (
             self.secret_key == DEFAULT_SECRET_KEY or len(self.secret_key) < MIN_SECRET_KEY_CHARS
         ):

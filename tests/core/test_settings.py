@@ -13,7 +13,7 @@ from app.core.settings import DEFAULT_SECRET_KEY, Environment, Settings, get_set
 def test_defaults_put_the_sqlite_database_and_broker_under_the_data_dir(tmp_path: Path) -> None:
     settings = Settings(data_dir=tmp_path)
     assert settings.database_url == f"sqlite:///{tmp_path.resolve() / 'drivebench.db'}"
-    assert settings.broker_url == f"sqla+sqlite:///{tmp_path.resolve() / 'broker.db'}"
+    assert settings.broker_url == f"filesystem://localhost{tmp_path.resolve() / 'broker'}"
     assert settings.is_sqlite
     assert settings.environment is Environment.DEVELOPMENT
 
