@@ -269,8 +269,9 @@ def _fast_table(data: bytes, layout: _Layout) -> _Table:
     columns = layout.min_columns if layout.exact_columns else int(counts[content[0]])
     if columns < layout.min_columns or np.any(counts[content] != columns):
         raise _FastPathMiss  # the line parser names the line and the problem
-    if content.size == counts.size - 1 or (content.size == counts.size and counts[-1] == columns):
-        # no blank line: rows are `columns` numbers and a marker, a strided view needs no copy
+    if int(content[-1]) == content.size - 1:
+        # no blank line before the last row: rows are `columns` numbers and a marker each, so a
+        # strided view of the numbers needs no copy
         values = flat[: content.size * (columns + 1)].reshape(content.size, columns + 1)[:, :columns]
     else:
         values = flat[~is_marker].reshape(content.size, columns)

@@ -400,3 +400,63 @@ def test_strip_comments_keeps_newlines_for_few_and_many_comments() -> None:
     assert formats._strip_comments(b"1 2 # x\n3 # y") == b"1 2 \n3 "
     many = b"\n".join([b"1 #c"] * 100)  # beyond the spliced count: the regex path
     assert formats._strip_comments(many) == b"\n".join([b"1 "] * 100)
+
+
+# --- property: the vectorised path and the line parser agree on every input ---------------------
+
+SEPARATORS = st.sampled_from([" ", "  ", "\t", " \t "])
+
+
+@st.composite
+def trajectory_texts(draw: st.DrawFn) -> str:
+    """TUM-like text: random number formatting, separators, blank lines, comments, CRLF, and now
+    and then a broken line (wrong column count, bad quaternion, repeated time)."""
+    n = draw(st.integers(1, 12))
+    t = 1_600_000_000.0
+    lines = []
+    if draw(st.booleans()):
+        lines.append("# timestamp tx ty tz qx qy qz qw")
+    for _ in range(n):
+        t += draw(st.sampled_from([0.01, 0.1, 1.0, 0.0]))
+        stamp = draw(st.sampled_from([f"{t:.6f}", f"{t:.9f}", f"{t:.2f}", f"{t}"]))
+        q = draw(
+            st.sampled_from(
+                [(0.0, 0.0, 0.0, 1.0), (0.5, -0.5, 0.5, -0.5), (0.0, 0.0, 0.6, 0.8), (0, 0, 0, 0)]
+            )
+        )
+        xyz = draw(st.lists(st.floats(-1e4, 1e4, allow_nan=False), min_size=3, max_size=3))
+        fields = [stamp, *(draw(st.sampled_from([repr(v), f"{v:.6f}", f"{v:.3e}"])) for v in xyz)]
+        fields += [repr(float(c)) for c in q]
+        if draw(st.integers(0, 20)) == 0:
+            fields = fields[:-1]
+        sep = draw(SEPARATORS)
+        line = sep.join(fields)
+        if draw(st.integers(0, 5)) == 0:
+            line += "  # note"
+        lines.append(line)
+        if draw(st.integers(0, 6)) == 0:
+            lines.append("")
+    newline = draw(st.sampled_from(["\n", "\r\n"]))
+    return newline.join(lines) + draw(st.sampled_from(["", newline]))
+
+
+def parse_line_by_line(text: str) -> object:
+    layout = formats._LAYOUTS[formats.TrajectoryFormat.TUM]
+    table = None
+    try:
+        table = formats._slow_table(text, layout)
+        traj = formats._build(table, layout, None)
+    except formats._Problem as problem:
+        return ("error", problem.problem, formats._line_of(problem, table))
+    return (traj.t_ns.tolist(), traj.positions.tolist(), traj.quat_xyzw.tolist())
+
+
+@settings(max_examples=300, deadline=None)
+@given(trajectory_texts())
+def test_fast_path_and_line_parser_agree_on_generated_files(text: str) -> None:
+    try:
+        traj = parse_trajectory(text, source="f")
+        got: object = (traj.t_ns.tolist(), traj.positions.tolist(), traj.quat_xyzw.tolist())
+    except InvalidTrajectoryFile as err:
+        got = ("error", err.problem, err.line)
+    assert got == parse_line_by_line(text)
