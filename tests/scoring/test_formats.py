@@ -408,7 +408,7 @@ SEPARATORS = st.sampled_from([" ", "  ", "\t", " \t "])
 
 
 @st.composite
-def trajectory_texts(draw: st.DrawFn) -> str:
+def trajectory_texts(draw: st.DrawFn, fmt: str = "tum") -> str:
     """TUM-like text: random number formatting, separators, blank lines, comments, CRLF, and now
     and then a broken line (wrong column count, bad quaternion, repeated time)."""
     n = draw(st.integers(1, 12))
@@ -419,6 +419,10 @@ def trajectory_texts(draw: st.DrawFn) -> str:
     for _ in range(n):
         t += draw(st.sampled_from([0.01, 0.1, 1.0, 0.0]))
         stamp = draw(st.sampled_from([f"{t:.6f}", f"{t:.9f}", f"{t:.2f}", f"{t}"]))
+        if fmt == "euroc":
+            stamp = str(round(t * 1e9))
+        elif fmt == "drive":
+            stamp = draw(st.sampled_from([f"{t * 1e6:.3f}", str(round(t * 1e6))]))
         q = draw(
             st.sampled_from(
                 [(0.0, 0.0, 0.0, 1.0), (0.5, -0.5, 0.5, -0.5), (0.0, 0.0, 0.6, 0.8), (0, 0, 0, 0)]
@@ -429,7 +433,7 @@ def trajectory_texts(draw: st.DrawFn) -> str:
         fields += [repr(float(c)) for c in q]
         if draw(st.integers(0, 20)) == 0:
             fields = fields[:-1]
-        sep = draw(SEPARATORS)
+        sep = draw(st.sampled_from([",", ", "])) if fmt == "euroc" else draw(SEPARATORS)
         line = sep.join(fields)
         if draw(st.integers(0, 5)) == 0:
             line += "  # note"
@@ -440,8 +444,8 @@ def trajectory_texts(draw: st.DrawFn) -> str:
     return newline.join(lines) + draw(st.sampled_from(["", newline]))
 
 
-def parse_line_by_line(text: str) -> object:
-    layout = formats._LAYOUTS[formats.TrajectoryFormat.TUM]
+def parse_line_by_line(text: str, fmt: str = "tum") -> object:
+    layout = formats._LAYOUTS[formats.TrajectoryFormat(fmt)]
     table = None
     try:
         table = formats._slow_table(text, layout)
@@ -451,12 +455,15 @@ def parse_line_by_line(text: str) -> object:
     return (traj.t_ns.tolist(), traj.positions.tolist(), traj.quat_xyzw.tolist())
 
 
-@settings(max_examples=300, deadline=None)
-@given(trajectory_texts())
-def test_fast_path_and_line_parser_agree_on_generated_files(text: str) -> None:
+@settings(max_examples=200, deadline=None)
+@given(
+    st.sampled_from(["tum", "euroc", "drive"]).flatmap(lambda f: st.tuples(st.just(f), trajectory_texts(f)))
+)
+def test_fast_path_and_line_parser_agree_on_generated_files(case: tuple[str, str]) -> None:
+    fmt, text = case
     try:
-        traj = parse_trajectory(text, source="f")
+        traj = parse_trajectory(text, fmt, source="f")
         got: object = (traj.t_ns.tolist(), traj.positions.tolist(), traj.quat_xyzw.tolist())
     except InvalidTrajectoryFile as err:
         got = ("error", err.problem, err.line)
-    assert got == parse_line_by_line(text)
+    assert got == parse_line_by_line(text, fmt)
