@@ -31,6 +31,12 @@ TRAJECTORY_SUFFIXES = {".txt", ".csv", ".tum"}
 
 T = TypeVar("T")
 
+EPILOG = """\
+evo's numbers (evo_ape / evo_rpe defaults, here with SE(3) alignment and 1-frame RPE):
+  --association nearest --max-diff 0.01 --rpe-pairs consecutive --rpe-pairs-from est \\
+  --align se3 --rpe-delta 1 --rpe-unit f
+Metric definitions: docs/metrics.md."""
+
 
 # ---------------------------------------------------------------------------------------------
 # Parser
@@ -109,6 +115,8 @@ def register(subparsers: Any) -> None:
         "evaluate",
         help="score a trajectory locally against a reference",
         description="Score an estimated trajectory against a reference: ATE, RPE and KITTI drift.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     one.add_argument("ref", type=Path, metavar="REF", help="reference (ground-truth) trajectory file")
     one.add_argument("est", type=Path, metavar="EST", help="estimated trajectory file")
@@ -122,9 +130,12 @@ def register(subparsers: Any) -> None:
         "evaluate-dir",
         help="score every trajectory of a directory against the same-named references",
         description=(
-            "Score each file of EST_DIR against the file of REF_DIR with the same name (extension "
-            "ignored); missing or unscorable sequences are reported, the rest pooled."
+            "Score each file of EST_DIR against the file of REF_DIR with the same name (extension\n"
+            "ignored); missing or unscorable sequences are reported, the rest pooled.\n"
+            "Exit code 0 when every sequence was scored, 1 when some failed, 2 when none could be."
         ),
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     many.add_argument("ref_dir", type=Path, metavar="REF_DIR")
     many.add_argument("est_dir", type=Path, metavar="EST_DIR")
