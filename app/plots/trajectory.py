@@ -1,12 +1,12 @@
-"""Trajectory figures: top-down view of the aligned estimate over the reference, and the
-translation error along the reference path (DESIGN.md §7 "top-down trajectory vs ground truth,
-error vs distance")."""
+"""Trajectory figures (DESIGN.md §7): the top-down view of the aligned estimate over the reference
+with the translation error along the reference path, and drift per segment length."""
 
 from __future__ import annotations
 
 import io
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -89,6 +89,46 @@ def evaluation_figure(evaluation: TrajectoryEvaluation, title: str = "") -> Figu
 def render_evaluation_png(evaluation: TrajectoryEvaluation, title: str = "") -> bytes:
     """PNG bytes of `evaluation_figure` (for storing with a result)."""
     return figure_bytes(evaluation_figure(evaluation, title))
+
+
+def drift_figure(drift: Mapping[str, Any] | Sequence[Mapping[str, Any]], *, title: str = "") -> Figure:
+    """Bars of t_err (%) and r_err (deg/m) per segment length, from the `drift` object of the
+    `drivebench evaluate --json` output (or of a pooled aggregate), or from a list of such objects
+    (one bar group per entry, e.g. several methods or sequences; labels from an optional "label").
+    Lengths without a segment are left empty."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    series = [drift] if isinstance(drift, Mapping) else list(drift)
+    lengths = sorted({float(e["length_m"]) for d in series for e in d["per_length"]})
+    fig = Figure(figsize=(9.0, 3.6), dpi=100, layout="constrained")
+    FigureCanvasAgg(fig)
+    t_ax, r_ax = fig.subplots(1, 2)
+    width = 0.8 / max(len(series), 1)
+    x = np.arange(len(lengths), dtype=float)
+    for k, d in enumerate(series):
+        by_length = {float(e["length_m"]): e for e in d["per_length"]}
+        t = [by_length.get(length, {}).get("t_err_pct") for length in lengths]
+        r = [by_length.get(length, {}).get("r_err_deg_per_m") for length in lengths]
+        offset = (k - (len(series) - 1) / 2) * width
+        label = str(d.get("label", "")) or None
+        t_ax.bar(x + offset, [np.nan if v is None else v for v in t], width, label=label)
+        r_ax.bar(x + offset, [np.nan if v is None else v for v in r], width, label=label)
+    for ax, ylabel in ((t_ax, "translation drift t_err (%)"), (r_ax, "rotation drift r_err (deg/m)")):
+        ax.set_xticks(x, [f"{length:g}" for length in lengths])
+        ax.set_xlabel("segment length (m)")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, axis="y", lw=0.3)
+    if len(series) > 1 and any("label" in d for d in series):
+        t_ax.legend(fontsize="small")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def render_drift_png(drift: Mapping[str, Any] | Sequence[Mapping[str, Any]], title: str = "") -> bytes:
+    """PNG bytes of `drift_figure`."""
+    return figure_bytes(drift_figure(drift, title=title))
 
 
 def plot_evaluation(evaluation: TrajectoryEvaluation, path: str | Path, title: str = "") -> None:

@@ -11,7 +11,9 @@ import numpy as np
 from app.plots.trajectory import (
     MAX_PLOT_POINTS,
     _decimate,
+    drift_figure,
     plot_evaluation,
+    render_drift_png,
     render_evaluation_png,
     trajectory_figure,
 )
@@ -53,3 +55,17 @@ def test_long_series_are_decimated_for_drawing_only() -> None:
     keep = _decimate(10 * MAX_PLOT_POINTS)
     assert keep.size == MAX_PLOT_POINTS and keep[0] == 0 and keep[-1] == 10 * MAX_PLOT_POINTS - 1
     assert _decimate(5).tolist() == [0, 1, 2, 3, 4]
+
+
+def test_drift_figure_from_stored_json(tmp_path: Path) -> None:
+    gt = ground_truth(900, seed=3)
+    drift = evaluate_trajectory(gt, estimate_of(gt, seed=4)).to_dict()["drift"]
+    fig = drift_figure(drift, title="seq")  # type: ignore[arg-type]
+    t_ax, r_ax = fig.axes
+    assert r_ax.get_xlabel() == "segment length (m)"
+    assert [tick.get_text() for tick in t_ax.get_xticklabels()] == ["10", "20", "50", "100", "200"]
+    heights = [bar.get_height() for bar in t_ax.patches]
+    expected = [e["t_err_pct"] for e in drift["per_length"]]  # type: ignore[index]
+    assert heights[: len([v for v in expected if v is not None])] == [v for v in expected if v is not None]
+    two = [dict(drift, label="a"), dict(drift, label="b")]  # type: ignore[call-overload]
+    assert render_drift_png(two)[:8] == PNG
