@@ -104,7 +104,8 @@ def _add_scoring_options(parser: argparse.ArgumentParser) -> None:
         metavar="L1,L2,..",
         help="drift segment lengths in metres (10,20,50,100,200)",
     )
-    group.add_argument("--times", type=Path, metavar="FILE", help="KITTI timestamps for both files")
+    times_help = " (evaluate-dir: a directory of NAME.txt or NAME/times.txt)"
+    group.add_argument("--times", type=Path, metavar="FILE", help="KITTI timestamps for both" + times_help)
     group.add_argument("--ref-times", type=Path, metavar="FILE", help="KITTI timestamps of the reference")
     group.add_argument("--est-times", type=Path, metavar="FILE", help="KITTI timestamps of the estimate")
     parser.add_argument("--json", action="store_true", help="print one JSON object (DESIGN.md §9)")

@@ -231,3 +231,27 @@ def test_euroc_estimate_against_tum_reference(tmp_path: Path, capsys: pytest.Cap
     )
     assert code == 0 and json.loads(out)["matched"] == 300
     assert np.isfinite(json.loads(out)["ate"]["trans"]["rmse"])
+
+
+def test_evaluate_dir_kitti_with_a_times_directory(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    ref_dir, est_dir, times_dir = tmp_path / "ref", tmp_path / "est", tmp_path / "times"
+    for d in (ref_dir, est_dir, times_dir):
+        d.mkdir()
+    for k, name in enumerate(["00", "01"]):
+        gt = ground_truth(300, seed=40 + k)
+        write_trajectory(ref_dir / f"{name}.txt", gt, "kitti")
+        write_trajectory(est_dir / f"{name}.txt", estimate_of(gt, seed=50 + k, jitter_ns=0), "kitti")
+        if k == 0:
+            (times_dir / f"{name}.txt").write_text(format_timestamps(gt.t_ns))
+        else:  # KITTI odometry layout: sequences/01/times.txt
+            (times_dir / name).mkdir()
+            (times_dir / name / "times.txt").write_text(format_timestamps(gt.t_ns))
+    args = ["evaluate-dir", str(ref_dir), str(est_dir), "--ref-format", "kitti", "--est-format", "kitti"]
+    code, out, _ = run([*args, "--times", str(times_dir), "--json"], capsys)
+    assert code == 0
+    assert {name: seq["matched"] for name, seq in json.loads(out)["sequences"].items()} == {
+        "00": 300,
+        "01": 300,
+    }
