@@ -530,6 +530,13 @@ def _line_of(problem: _Problem, table: _Table | None) -> int | None:
     return int(table.lines[problem.row]) if problem.row < len(table.lines) else None
 
 
+def _without_bom(data: str | bytes) -> str | bytes:
+    """Drop a leading UTF-8 byte-order mark (Windows editors write one)."""
+    if isinstance(data, str):
+        return data[1:] if data.startswith("\ufeff") else data
+    return data[3:] if data.startswith(b"\xef\xbb\xbf") else data
+
+
 def _decode(data: str | bytes, source: str) -> str:
     if isinstance(data, str):
         return data
@@ -554,6 +561,7 @@ def parse_trajectory(
     """
     layout = _LAYOUTS[as_format(fmt)]
     data: bytes | None
+    text = _without_bom(text)
     if isinstance(text, str):
         try:
             data = text.encode("utf-8")
@@ -602,7 +610,7 @@ def parse_timestamps(text: str | bytes, *, source: str = "<input>") -> IntArray:
     All-integer files are nanoseconds when they look like it (a value >= 1e11 or a median step >=
     1000), else whole seconds. Stamps must be strictly increasing.
     """
-    text = _decode(text, source)
+    text = _decode(_without_bom(text), source)
     rows: list[tuple[int, str]] = []
     for number, raw in enumerate(text.split("\n"), start=1):
         tokens = raw.split("#", 1)[0].split()

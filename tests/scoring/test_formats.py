@@ -467,3 +467,9 @@ def test_fast_path_and_line_parser_agree_on_generated_files(case: tuple[str, str
     except InvalidTrajectoryFile as err:
         got = ("error", err.problem, err.line)
     assert got == parse_line_by_line(text, fmt)
+
+
+def test_a_utf8_byte_order_mark_is_ignored() -> None:
+    assert parse_trajectory(b"\xef\xbb\xbf1 0 0 0 0 0 0 1\n").t_ns.tolist() == [1_000_000_000]
+    assert parse_trajectory("\ufeff1 0 0 0 0 0 0 1\n").t_ns.tolist() == [1_000_000_000]
+    assert parse_timestamps(b"\xef\xbb\xbf0.5\n1.5\n").tolist() == [500_000_000, 1_500_000_000]
