@@ -473,3 +473,39 @@ def test_a_utf8_byte_order_mark_is_ignored() -> None:
     assert parse_trajectory(b"\xef\xbb\xbf1 0 0 0 0 0 0 1\n").t_ns.tolist() == [1_000_000_000]
     assert parse_trajectory("\ufeff1 0 0 0 0 0 0 1\n").t_ns.tolist() == [1_000_000_000]
     assert parse_timestamps(b"\xef\xbb\xbf0.5\n1.5\n").tolist() == [500_000_000, 1_500_000_000]
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.lists(st.floats(-3.0, 3.0, allow_nan=False), min_size=3, max_size=3),
+            st.lists(st.floats(-1e3, 1e3, allow_nan=False), min_size=3, max_size=3),
+            st.sampled_from(["{!r}", "{:.6e}", "{:.9f}"]),
+            SEPARATORS,
+        ),
+        min_size=1,
+        max_size=8,
+    ),
+    st.booleans(),
+)
+def test_kitti_fast_path_and_line_parser_agree(
+    rows: list[tuple[list[float], list[float], str, str]], blank: bool
+) -> None:
+    from scipy.spatial.transform import Rotation
+
+    lines = []
+    for rotvec, t, fmt, sep in rows:
+        R = Rotation.from_rotvec(rotvec).as_matrix()
+        M = np.concatenate([R, np.array(t)[:, None]], axis=1).ravel()
+        lines.append(sep.join(fmt.format(float(v)) for v in M))
+        if blank:
+            lines.append("")
+    text = "\n".join(lines)
+    times = np.arange(1, 100, dtype=np.int64)
+    layout = formats._LAYOUTS[formats.TrajectoryFormat.KITTI]
+    fast = formats._build(formats._fast_table(text.encode(), layout), layout, times)
+    slow = formats._build(formats._slow_table(text, layout), layout, times)
+    assert fast.t_ns.tolist() == slow.t_ns.tolist()
+    np.testing.assert_array_equal(fast.positions, slow.positions)
+    np.testing.assert_array_equal(fast.quat_xyzw, slow.quat_xyzw)
