@@ -241,8 +241,8 @@ def _fast_table(data: bytes, layout: _Layout) -> _Table:
 
     Every newline is turned into a NaN marker (" nan\n") before one `np.fromstring` pass, so the
     markers give the number of tokens on every file line; files that contain NaN or inf text are
-    left to the line parser. The time column's text comes from one regex pass and is converted to
-    integers exactly (`_exact_time_ints`).
+    left to the line parser. The time column's bytes are gathered at the line starts
+    (`_first_tokens`) and converted to integers exactly (`_exact_time_ints`).
     """
     body = _strip_comments(data)
     if layout.comma:
