@@ -139,11 +139,16 @@ def _closest_after(values: NDArray[np.float64] | IntArray, delta: float | int) -
 
 def _chain(values: NDArray[np.float64] | IntArray, delta: float | int) -> IndexArray:
     """evo's consecutive ids: start at 0; the next id is the first index whose separation from the
-    current id reaches Δ (>=). Returns the ids; pairs are consecutive ids."""
+    current id reaches Δ (>=). Returns the ids; pairs are consecutive ids.
+
+    The successor of every index is found at once (`searchsorted`); only the walk along the chain
+    is sequential, one list step per pair. For path length evo sums the steps since the current id
+    afresh, here cumulative sums are differenced: the two can disagree only when a separation
+    equals Δ to within rounding (~1e-15 relative); for time (int64 ns) the test is exact."""
     n = values.shape[0]
     nxt = np.searchsorted(values, values + delta, side="left")
-    # searchsorted compares values[j] >= values[i] + Δ; evo compares values[j] - values[i] >= Δ.
-    # They differ only by a rounding step: step forward while the exact test fails.
+    # searchsorted compares values[j] >= values[i] + Δ, the definition is values[j] - values[i] >= Δ:
+    # they differ only by a rounding step, so step forward while the exact test fails.
     nxt = np.maximum(nxt, np.arange(1, n + 1))
     for _ in range(4):
         inside = nxt < n
