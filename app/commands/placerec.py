@@ -88,29 +88,19 @@ def register(subparsers: Any) -> None:
     parser.set_defaults(handler=run_placerec)
 
 
-def _load(path: Path, fmt: str, times: Path | None, flag: str) -> Trajectory:
+def _load(path: Path, fmt: str, times: Path | None, flag: str, *, allow_empty: bool = False) -> Trajectory:
     from app.scoring.formats import read_timestamps, read_trajectory
 
     if fmt == "kitti" and times is None:
         raise UserError(f"{path}: KITTI files have no timestamps; pass {flag} FILE")
     times_ns = read_timestamps(times) if fmt == "kitti" and times is not None else None
-    return read_trajectory(path, fmt, times_ns=times_ns)
+    return read_trajectory(path, fmt, times_ns=times_ns, allow_empty=allow_empty)
 
 
 def _load_localizations(path: Path, fmt: str, times: Path | None) -> Trajectory:
     """Like `_load`, but a file without any pose (only blank lines and `#` comments) is a valid
     answer for place recognition: the method localized no frame (N_p = 0)."""
-    import numpy as np
-
-    from app.scoring.trajectory import Trajectory
-
-    try:
-        text = path.read_text(encoding="utf-8", errors="replace")
-    except OSError:
-        text = None  # let the reader report it, naming the file
-    if text is not None and not any(line.split("#", 1)[0].strip() for line in text.splitlines()):
-        return Trajectory.create(np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 4)))
-    return _load(path, fmt, times, "--loc-times")
+    return _load(path, fmt, times, "--loc-times", allow_empty=True)
 
 
 def _query_times(path: Path | None) -> IntArray | None:

@@ -85,6 +85,10 @@ class _Problem(Exception):
         self.line = line
 
 
+class _NoPoses(_Problem):
+    """The file holds no data line at all (only blank lines and comments)."""
+
+
 class _FastPathMiss(Exception):
     """The vectorised parser met input it does not handle; the line parser takes over."""
 
@@ -402,7 +406,7 @@ def _content_lines(text: str, layout: _Layout) -> list[tuple[int, list[str]]]:
 def _slow_table(text: str, layout: _Layout) -> _Table:
     rows = _content_lines(text, layout)
     if not rows:
-        raise _Problem("empty file: no poses (only blank lines or comments)")
+        raise _NoPoses("empty file: no poses (only blank lines or comments)")
     columns = layout.min_columns if layout.exact_columns else len(rows[0][1])
     if columns < layout.min_columns:
         line, tokens = rows[0]
@@ -553,11 +557,15 @@ def parse_trajectory(
     *,
     source: str = "<input>",
     times_ns: IntArray | None = None,
+    allow_empty: bool = False,
 ) -> Trajectory:
     """Parse and validate trajectory text of format `fmt`.
 
     `times_ns` (int64 ns, one per image) is required for KITTI (row i gets `times_ns[i]`) and
-    ignored otherwise. Raises `InvalidTrajectoryFile(source, problem, line)` for any bad input.
+    ignored otherwise. A file with no pose (only blank lines and comments) is an error unless
+    `allow_empty`, which returns a 0-pose trajectory: a place recognizer that localized no frame
+    gives such a file, and it is a valid answer (N_p = 0). Raises
+    `InvalidTrajectoryFile(source, problem, line)` for any bad input.
     """
     layout = _LAYOUTS[as_format(fmt)]
     data: bytes | None
@@ -584,19 +592,27 @@ def parse_trajectory(
         except _FastPathMiss:
             table = _slow_table(text if isinstance(text, str) else _decode(text, source), layout)
         return _build(table, layout, times_ns)
+    except _NoPoses as problem:
+        if allow_empty:
+            return Trajectory.empty()
+        raise InvalidTrajectoryFile(source, problem.problem) from None
     except _Problem as problem:
         raise InvalidTrajectoryFile(source, problem.problem, _line_of(problem, table)) from None
 
 
 def read_trajectory(
-    path: str | Path, fmt: TrajectoryFormat | str = "tum", *, times_ns: IntArray | None = None
+    path: str | Path,
+    fmt: TrajectoryFormat | str = "tum",
+    *,
+    times_ns: IntArray | None = None,
+    allow_empty: bool = False,
 ) -> Trajectory:
     """Read a trajectory file; see `parse_trajectory`."""
     try:
         data = Path(path).read_bytes()
     except OSError as exc:
         raise InvalidTrajectoryFile(path, f"cannot read: {exc.strerror or exc}") from None
-    return parse_trajectory(data, fmt, source=str(path), times_ns=times_ns)
+    return parse_trajectory(data, fmt, source=str(path), times_ns=times_ns, allow_empty=allow_empty)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -44,6 +44,11 @@ class Trajectory:
         return cls(t_ns=t, positions=p, quat_xyzw=q)
 
     @classmethod
+    def empty(cls) -> Trajectory:
+        """A trajectory with no pose."""
+        return cls.create(np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 4)))
+
+    @classmethod
     def from_poses(cls, t_ns: NDArray[np.integer], poses: FloatArray) -> Trajectory:
         """From (N, 4, 4) homogeneous matrices."""
         from scipy.spatial.transform import Rotation

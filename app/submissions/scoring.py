@@ -188,6 +188,8 @@ def _parse_all(
     names = [e.session.name for e in entries]
     files = {f.session: f for f in archive.session_files(data, submission.archive_filename, names, limits)}
     fmt = TrajectoryFormat(submission.format)
+    # A place recognizer that localized no frame of a session answers with an empty file (N_p = 0).
+    allow_empty = TrackKind(submission.track.kind) is TrackKind.PLACE_RECOGNITION
     parsed = []
     for entry in entries:
         file = files[entry.session.name]
@@ -196,9 +198,8 @@ def _parse_all(
         except UnicodeDecodeError as exc:
             raise InvalidTrajectoryFile(file.member, f"not UTF-8 text (byte {exc.start})") from None
         times = benchmarks.load_image_timestamps(db, entry.session) if fmt is TrajectoryFormat.KITTI else None
-        parsed.append(
-            _Parsed(entry, file.member, parse_trajectory(text, fmt, source=file.member, times_ns=times))
-        )
+        trajectory = parse_trajectory(text, fmt, source=file.member, times_ns=times, allow_empty=allow_empty)
+        parsed.append(_Parsed(entry, file.member, trajectory))
     return parsed
 
 

@@ -509,3 +509,17 @@ def test_kitti_fast_path_and_line_parser_agree(
     assert fast.t_ns.tolist() == slow.t_ns.tolist()
     np.testing.assert_array_equal(fast.positions, slow.positions)
     np.testing.assert_array_equal(fast.quat_xyzw, slow.quat_xyzw)
+
+
+@pytest.mark.parametrize("fmt", ["tum", "kitti", "euroc", "drive"])
+@pytest.mark.parametrize("text", ["", "# only a comment\n", "\n  \n", "\ufeff# after a BOM\n"])
+def test_a_file_without_poses_is_an_error_unless_empty_is_allowed(fmt: str, text: str) -> None:
+    with pytest.raises(InvalidTrajectoryFile, match="empty file"):
+        parse_trajectory(text, fmt, source="loc.txt", times_ns=np.zeros(0, dtype=np.int64))
+    empty = parse_trajectory(text, fmt, source="loc.txt", allow_empty=True)
+    assert len(empty) == 0 and empty.positions.shape == (0, 3) and empty.quat_xyzw.shape == (0, 4)
+
+
+def test_allow_empty_still_rejects_a_bad_line() -> None:
+    with pytest.raises(InvalidTrajectoryFile, match=r"loc.txt:2: expected 8 columns, found 2"):
+        parse_trajectory("# header\n1 2\n", "tum", source="loc.txt", allow_empty=True)

@@ -10,7 +10,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from app.benchmarks.naming import session_to_filename
-from app.models import AggregateResult, SessionResult, SubmissionStatus
+from app.models import AggregateResult, BenchmarkSession, SessionResult, SubmissionStatus
 from app.scoring import SCORER_VERSION
 from app.scoring.evaluation import evaluate_trajectory
 from app.scoring.formats import parse_trajectory
@@ -173,6 +173,44 @@ def test_place_recognition_submission_is_scored_with_paper_and_strict_figures(ti
     assert aggregate.metrics["n_fp"] == 0.0
     assert aggregate.rank_value == pytest.approx(20 / aggregate.metrics["length_m"], rel=1e-12)
     assert aggregate.metrics["strict_n_fp"] == 0.0
+
+
+def test_a_place_recognition_file_without_localizations_counts_as_n_p_zero_not_rejected(
+    tiny: Session,
+) -> None:
+    db = tiny
+    silent, answered = TEST_SESSIONS[0], TEST_SESSIONS[1]
+    content = zip_archive(
+        {
+            session_to_filename(silent): "# no frame of this session was localized\n\n",
+            session_to_filename(answered): "\n".join(estimate_text(2, scale=1.0).splitlines()[::20]),
+        }
+    )
+    sub = submit(db, make_user(db), content, track="place-recognition")
+    outcome = score_submission(db, sub.id, worker_id="w1")
+    db.commit()
+    assert outcome.action == "scored", outcome.error
+    names = dict(db.execute(select(BenchmarkSession.id, BenchmarkSession.name)).tuples().all())
+    rows = {names[r.session_id]: r for r in db.scalars(select(SessionResult))}
+    assert rows[silent].ok and rows[silent].metrics["n_p"] == 0
+    assert rows[silent].metrics["n_tp"] == 0.0
+    aggregate = db.scalars(select(AggregateResult)).one()
+    assert aggregate.complete
+    assert aggregate.metrics["n_p"] == rows[answered].metrics["n_p"] > 0
+
+
+def test_an_empty_file_on_a_trajectory_track_is_rejected_naming_it(tiny: Session) -> None:
+    db = tiny
+    files = {
+        session_to_filename(name): estimate_text(i + 1, scale=1.0) for i, name in enumerate(TEST_SESSIONS)
+    }
+    files[session_to_filename(TEST_SESSIONS[0])] = "# nothing\n"
+    sub = submit(db, make_user(db), zip_archive(files), track="odometry")
+    outcome = score_submission(db, sub.id, worker_id="w1")
+    db.commit()
+    assert outcome.action == "rejected"
+    assert outcome.error is not None
+    assert session_to_filename(TEST_SESSIONS[0]) in outcome.error and "empty file" in outcome.error
 
 
 def test_a_method_declared_monocular_is_aligned_with_sim3_on_the_mapping_track(tiny: Session) -> None:
