@@ -47,3 +47,13 @@ def test_boundary_checker_sees_a_forbidden_import(tmp_path: Path) -> None:
     bad = tmp_path / "bad.py"
     bad.write_text("import pandas\nfrom worker.tasks import x\n", encoding="utf-8")
     assert imported_top_levels(bad) == {"pandas", "worker.tasks"}
+
+
+def test_the_cli_parser_imports_no_database_broker_web_or_plot_library() -> None:
+    # Every `drivebench` command builds the whole parser; `evaluate` must not pay for the service.
+    import subprocess
+
+    heavy = ("sqlalchemy", "celery", "kombu", "fastapi", "matplotlib", "alembic")
+    code = f"import sys, app.cli; app.cli.build_parser(); print([m for m in {heavy!r} if m in sys.modules])"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert out.stdout.strip() == "[]"

@@ -11,13 +11,14 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from app.core.db import Database
-from app.core.queue import TaskBuffer, TaskQueue
-from app.core.settings import get_settings
+# SQLAlchemy, Celery and the settings are imported inside the handlers: every `drivebench` command
+# builds the whole parser, and `drivebench evaluate` must not pay ~0.4 s to import them.
 
 
 def run_db_upgrade(args: argparse.Namespace) -> int:
     from app.core import migrations
+    from app.core.db import Database
+    from app.core.settings import get_settings
 
     settings = get_settings()
     migrations.upgrade(settings.database_url, args.revision)
@@ -32,6 +33,8 @@ def run_db_upgrade(args: argparse.Namespace) -> int:
 
 def run_user_create(args: argparse.Namespace) -> int:
     from app.accounts.service import create_user
+    from app.core.db import Database
+    from app.core.settings import get_settings
 
     database = Database(get_settings().database_url)
     try:
@@ -46,6 +49,8 @@ def run_user_create(args: argparse.Namespace) -> int:
 
 def run_token_create(args: argparse.Namespace) -> int:
     from app.accounts.service import create_token, get_user_by_name
+    from app.core.db import Database
+    from app.core.settings import get_settings
 
     settings = get_settings()
     database = Database(settings.database_url)
@@ -64,6 +69,9 @@ def run_token_create(args: argparse.Namespace) -> int:
 
 
 def run_rescore(args: argparse.Namespace) -> int:
+    from app.core.db import Database
+    from app.core.queue import TaskBuffer, TaskQueue
+    from app.core.settings import get_settings
     from app.submissions.service import request_rescore
 
     if not args.all and not args.track:
@@ -91,6 +99,8 @@ def run_rescore(args: argparse.Namespace) -> int:
 def run_dataset_load(args: argparse.Namespace) -> int:
     from app.benchmarks.folder import read_benchmark
     from app.benchmarks.service import load_benchmark
+    from app.core.db import Database
+    from app.core.settings import get_settings
 
     folder = read_benchmark(args.bench)
     database = Database(get_settings().database_url)
