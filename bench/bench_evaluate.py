@@ -107,20 +107,6 @@ def evo_stats(tool: str, args: list[str], env: dict[str, str], tmp: Path) -> dic
         return json.loads(archive.read("stats.json"))  # type: ignore[no-any-return]
 
 
-# `drivebench evaluate` with only the evaluate commands registered: what the command costs once the
-# other command modules import their dependencies (SQLAlchemy, Celery) lazily.
-LEAN = (
-    "import argparse, importlib.util, sys\n"
-    "spec = importlib.util.spec_from_file_location('evaluate_cmd', sys.argv.pop(1))\n"
-    "evaluate = importlib.util.module_from_spec(spec)\n"
-    "spec.loader.exec_module(evaluate)  # app/commands/evaluate.py alone, not the app.commands package\n"
-    "p = argparse.ArgumentParser(prog='drivebench')\n"
-    "evaluate.register(p.add_subparsers(dest='command', required=True))\n"
-    "a = p.parse_args(sys.argv[1:])\n"
-    "sys.exit(a.handler(a))\n"
-)
-
-
 def row(label: str, wall: float, mib: float) -> str:
     return f"  {label:44}{wall:>9.2f}{mib:>10.0f}"
 
@@ -148,8 +134,6 @@ def main() -> None:
         ]
         ours_evo = [str(BIN / "drivebench"), "evaluate", str(ref), str(est), *evo_like]
         ours_default = [str(BIN / "drivebench"), "evaluate", str(ref), str(est), "--json"]
-        evaluate_py = str(ROOT / "app" / "commands" / "evaluate.py")
-        ours_lean = [sys.executable, "-c", LEAN, evaluate_py, "evaluate", str(ref), str(est), *evo_like]
         ape = [str(BIN / "evo_ape"), "tum", str(ref), str(est), "-a"]
         rpe = [str(BIN / "evo_rpe"), "tum", str(ref), str(est), "-a", "--delta", "1", "--delta_unit", "f"]
 
@@ -165,7 +149,6 @@ def main() -> None:
         repeat = args.repeat if n <= 200_000 else args.repeat_large
         t_ours, m_ours = best(ours_evo, env, repeat)
         t_def, m_def = best(ours_default, env, repeat)
-        t_lean, m_lean = best(ours_lean, env, repeat)
         t_ape, m_ape = best(ape, env, repeat)
         t_rpe, m_rpe = best(rpe, env, repeat)
         t_evo, m_evo = t_ape + t_rpe, max(m_ape, m_rpe)
@@ -177,14 +160,12 @@ def main() -> None:
         print(f"  {'':44}{'wall s':>9}{'peak MiB':>10}")
         print(row("drivebench evaluate (evo settings)", t_ours, m_ours))
         print(row("drivebench evaluate (defaults)", t_def, m_def))
-        print(row("  evo settings, only `evaluate` registered", t_lean, m_lean))
         print(row("evo_ape -a", t_ape, m_ape))
         print(row("evo_rpe -a --delta 1 --delta_unit f", t_rpe, m_rpe))
         print(row("evo_ape + evo_rpe", t_evo, m_evo))
         for label, t, m in (
             ("evo settings", t_ours, m_ours),
             ("defaults", t_def, m_def),
-            ("evo settings, only evaluate registered", t_lean, m_lean),
         ):
             print(f"  evo / drivebench ({label}): time {t_evo / t:.1f}x, peak memory {m_evo / m:.1f}x")
         print(f"  load average now {os.getloadavg()[0]:.1f}")
