@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.scoring.errors import PlaceRecognitionError
-from app.scoring.geometry import R_C_CP, quat_to_matrix, se3_from_rt, se3_inverse
+from app.scoring.geometry import R_C_CP, T_C_CP, quat_to_matrix, se3_from_rt, se3_inverse
 from app.scoring.interpolation import interpolate_se3
 from app.scoring.placerec_model import (
     DriftModel,
@@ -45,6 +45,7 @@ __all__ = [
     "PlaceRecOptions",
     "PlaceRecResult",
     "evaluate_place_recognition",
+    "odometry_reference",
     "pool_place_recognition",
     "select_query_frames",
 ]
@@ -275,6 +276,21 @@ def _check_trajectory(traj: Trajectory, what: str) -> None:
     if traj.t_ns.shape[0] and not bool(np.all(norms > 0.5)):
         bad = int(np.flatnonzero(norms <= 0.5)[0])
         raise PlaceRecognitionError(f"{what}: quaternion of pose {bad + 1} is not a rotation")
+
+
+def odometry_reference(odometry: Trajectory) -> Trajectory:
+    """The session's wheel odometry as a place-recognition reference (DESIGN.md §4.8).
+
+    `odometry.txt` holds `T_C(t0)C`: camera poses in the first camera frame, whose z axis points
+    forward, not against gravity, so every localization would fail the gravity check against it.
+    The authors' encoder reference is `T_Cp0_C`, the same poses expressed in the pseudo-camera
+    frame at t0 (x forward, y left, z up): `T_Cp0_C = T_C_Cp^-1 · T_C0_C`, applied to every pose
+    (positions (N, 3) and rotations at once). Stamps are unchanged; path length and time span too.
+    """
+    if len(odometry) == 0:
+        return odometry
+    T_Cp_C = se3_inverse(T_C_CP[None])  # (1, 4, 4)
+    return Trajectory.from_poses(odometry.t_ns, T_Cp_C @ odometry.poses())
 
 
 def pseudo_camera(traj: Trajectory) -> tuple[FloatArray, FloatArray]:
