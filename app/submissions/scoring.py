@@ -64,6 +64,7 @@ from app.scoring.placerec import (
     PlaceRecMode,
     PlaceRecResult,
     evaluate_place_recognition,
+    odometry_reference,
     pool_place_recognition,
 )
 from app.scoring.placerec_recall import select_query_frames
@@ -341,7 +342,11 @@ def score_submission(
             if kind is TrackKind.PLACE_RECOGNITION:
                 params = spec.place_recognition
                 options = spec.placerec_options()
-                reference = gt if params.reference == "groundtruth" else benchmarks.load_odometry(db, session)
+                reference = (
+                    gt
+                    if params.reference == "groundtruth"
+                    else odometry_reference(benchmarks.load_odometry(db, session))
+                )
                 queries = select_query_frames(
                     benchmarks.load_image_timestamps(db, session), params.query_rate_hz
                 )
