@@ -1,7 +1,9 @@
 """`drivebench placerec REF LOC`: the metric place-recognition evaluation on local files (DESIGN.md §4.8, §9).
 
-REF is the test session's reference camera trajectory `T_WC` (its ground truth by default, or its
-wheel odometry with `--reference-kind odometry`); LOC holds the localizations `T_GC` against the
+REF is the test session's reference camera trajectory: its ground truth `T_WC` by default, or with
+`--reference-kind odometry` the session's `odometry.txt` as it is stored, `T_C(t0)C` (world = the first
+camera frame, z forward), which is re-expressed in the pseudo-camera frame at t0 (z up) before
+scoring (`odometry_reference`); LOC holds the localizations `T_GC` against the
 mapping session's map. Prints a table, or with `--json` exactly the §9 object. Bad input: one
 `error:` line, exit 2. numpy / scipy are imported inside the handler so other commands start fast.
 """
@@ -75,7 +77,9 @@ def register(subparsers: Any) -> None:
         "--reference-kind",
         choices=("groundtruth", "odometry"),
         default="groundtruth",
-        help="what REF is; absolute recall needs the ground truth (default groundtruth)",
+        help="what REF is: groundtruth (T_WC, z up) or odometry (the session's odometry.txt, "
+        "T_C(t0)C, re-expressed in the pseudo-camera frame at t0, z up); absolute recall needs the "
+        "ground truth (default groundtruth)",
     )
     parser.add_argument(
         "--query-times",
@@ -113,9 +117,17 @@ def _query_times(path: Path | None) -> IntArray | None:
 
 
 def run_placerec(args: argparse.Namespace) -> int:
-    from app.scoring.placerec import PlaceRecMode, PlaceRecOptions, evaluate_place_recognition
+    from app.scoring.placerec import (
+        PlaceRecMode,
+        PlaceRecOptions,
+        evaluate_place_recognition,
+        odometry_reference,
+    )
 
     reference = _load(args.ref, args.ref_format, args.ref_times, "--ref-times")
+    if args.reference_kind == "odometry":
+        # odometry.txt is T_C(t0)C (z forward); §4.8 needs a z-up world: T_Cp0_C.
+        reference = odometry_reference(reference)
     localizations = _load_localizations(args.loc, args.loc_format, args.loc_times)
     options = PlaceRecOptions(
         mode=PlaceRecMode(args.mode), interval_m=args.interval_m, gravity_deg=args.gravity_deg

@@ -11,9 +11,10 @@ from scipy.spatial.transform import Rotation
 
 from app.cli import main
 from app.scoring.formats import format_timestamps, write_trajectory
-from app.scoring.geometry import R_C_CP, rot_z
+from app.scoring.geometry import R_C_CP, T_C_CP, rot_z
 from app.scoring.placerec import PlaceRecOptions, evaluate_place_recognition
 from app.scoring.trajectory import Trajectory
+from tests.scoring.test_placerec_odometry import simulate_test_session
 
 S = 1_000_000_000
 KEYS = [
@@ -71,19 +72,48 @@ def test_json_is_exactly_the_design_object(tmp_path: Path, capsys: pytest.Captur
     assert out == json.loads(json.dumps(direct))
 
 
+def _as_odometry_file(ref: Trajectory, path: Path) -> Path:
+    """Write `ref` (z-up world taken as Cp(t0)) as odometry.txt stores it: T_C(t0)C = T_C_Cp T_Cp0_C."""
+    write_trajectory(path, Trajectory.from_poses(ref.t_ns, T_C_CP[None] @ ref.poses()), "tum")
+    return path
+
+
 def test_options_reach_the_scorer(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    ref_path, loc_path, ref, loc = _session(tmp_path)
-    args = ["placerec", str(ref_path), str(loc_path), "--json", "--mode", "strict", "--interval-m", "2.5"]
+    _, loc_path, ref, loc = _session(tmp_path)
+    odo_path = _as_odometry_file(ref, tmp_path / "odometry.txt")
+    args = ["placerec", str(odo_path), str(loc_path), "--json", "--mode", "strict", "--interval-m", "2.5"]
     assert main([*args, "--gravity-deg", "10", "--reference-kind", "odometry"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["mode"] == "strict" and out["interval_m"] == 2.5 and out["recall"] is None
     expected = evaluate_place_recognition(
         ref,
         loc,
-        PlaceRecOptions(mode="strict", interval_m=2.5, gravity_deg=10.0),
-        reference_is_ground_truth=False,  # type: ignore[arg-type]
+        PlaceRecOptions(mode="strict", interval_m=2.5, gravity_deg=10.0),  # type: ignore[arg-type]
+        reference_is_ground_truth=False,
     )
-    assert out["s_prf"] == expected.s_prf and out["n_fp"] == expected.n_fp
+    assert expected.n_fp == 1.0 and expected.s_prf is not None  # the 5 m outlier, nothing else
+    assert out["n_fp"] == expected.n_fp and out["s_prf"] == pytest.approx(expected.s_prf, rel=1e-12)
+    assert out["weights"] == pytest.approx(expected.weights.tolist(), abs=0.0)
+
+
+def test_odometry_reference_is_the_sessions_odometry_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """REF = a simulated session's odometry.txt (T_C(t0)C, z forward); clean localizations (the
+    true camera poses in the floor frame, z up) at 1 Hz: every one passes the gravity check."""
+    sim = simulate_test_session("B2_F1/2018-09-21_14-46-46", 60.0, seed=3)
+    odometry = Trajectory.from_poses(sim.t_ns, sim.odometry)
+    idx = np.arange(0, sim.t_ns.shape[0], 10)
+    loc = Trajectory.from_poses(sim.t_ns[idx], sim.T_FC[idx])
+    odo_path, loc_path = tmp_path / "odometry.txt", tmp_path / "loc.txt"
+    write_trajectory(odo_path, odometry, "tum")
+    write_trajectory(loc_path, loc, "tum")
+    assert main(["placerec", str(odo_path), str(loc_path), "--json", "--reference-kind", "odometry"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["n_p"] == 77 and out["n_fp"] == 0.0 and out["n_tp"] == 77.0
+    assert out["weights"] == [0.0] * 77
+    assert out["length_m"] == pytest.approx(odometry.path_length_m(), rel=1e-9)
+    assert out["recall"] is None
 
 
 def test_query_times_file_is_subsampled_to_one_hertz(
