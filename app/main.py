@@ -20,7 +20,8 @@ from typing import Any
 from fastapi import APIRouter, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
-from sqlalchemy.exc import DisconnectionError, IntegrityError, OperationalError
+from pydantic import ValidationError
+from sqlalchemy.exc import DataError, DisconnectionError, IntegrityError, OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeout
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
@@ -89,7 +90,7 @@ class BodySizeLimit:
         await self.app(scope, limited_receive, guarded_send)
 
 
-def _validation_detail(exc: RequestValidationError) -> str:
+def _validation_detail(exc: RequestValidationError | ValidationError) -> str:
     parts = []
     for error in exc.errors()[:5]:
         where = ".".join(str(p) for p in error.get("loc", ()) if p != "body") or "request"
@@ -111,6 +112,21 @@ def install_error_handlers(app: FastAPI) -> None:
     async def validation_error(_: Request, exc: Exception) -> JSONResponse:
         assert isinstance(exc, RequestValidationError)
         return error_response(422, "invalid_request", _validation_detail(exc))
+
+    async def model_validation_error(_: Request, exc: Exception) -> JSONResponse:
+        # A schema built inside an endpoint (e.g. from form fields) refused a value.
+        assert isinstance(exc, ValidationError)
+        return error_response(422, "invalid_request", _validation_detail(exc))
+
+    async def data_error(_: Request, exc: Exception) -> JSONResponse:
+        # The database refused a value the schemas let through (a NUL byte in text, a string longer
+        # than its column, a number out of the column's range): bad input, nothing was written.
+        log.info("value refused by the database: %s", exc)
+        return error_response(
+            422,
+            "invalid_value",
+            "a value is not storable: too long, out of range, or it contains a NUL character",
+        )
 
     async def starlette_http(_: Request, exc: Exception) -> JSONResponse:
         assert isinstance(exc, StarletteHTTPException)
@@ -147,6 +163,8 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(UserError, user_error)
     app.add_exception_handler(ScoringError, scoring_error)
     app.add_exception_handler(RequestValidationError, validation_error)
+    app.add_exception_handler(ValidationError, model_validation_error)
+    app.add_exception_handler(DataError, data_error)
     app.add_exception_handler(StarletteHTTPException, starlette_http)
     app.add_exception_handler(IntegrityError, integrity_conflict)
     for unavailable in (OperationalError, DisconnectionError, PoolTimeout):

@@ -8,7 +8,7 @@ from app.accounts import service
 from app.accounts.dependencies import CurrentUser, OptionalUser
 from app.accounts.exceptions import NotAuthenticated
 from app.accounts.schemas import TokenCreate, TokenCreated, TokenRead, UserRead
-from app.core.deps import SessionDep, SettingsDep
+from app.core.deps import EntityId, SessionDep, SettingsDep
 
 router = APIRouter(tags=["accounts"])
 
@@ -38,5 +38,5 @@ def list_tokens(db: SessionDep, user: CurrentUser) -> list[TokenRead]:
 
 
 @router.delete("/tokens/{token_id}", response_model=TokenRead)
-def revoke_token(token_id: int, db: SessionDep, user: CurrentUser) -> TokenRead:
+def revoke_token(token_id: EntityId, db: SessionDep, user: CurrentUser) -> TokenRead:
     return TokenRead.model_validate(service.revoke_token(db, user, token_id))

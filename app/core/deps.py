@@ -19,7 +19,7 @@ import logging
 from collections.abc import Iterator
 from typing import Annotated
 
-from fastapi import Depends, Request
+from fastapi import Depends, Path, Request
 from sqlalchemy.orm import Session
 
 from app.core.db import Database, lock_for_write
@@ -95,3 +95,8 @@ def get_tasks(request: Request, db: SessionDep) -> TaskBuffer:
 
 
 TasksDep = Annotated[TaskBuffer, Depends(get_tasks)]
+
+MAX_ENTITY_ID = 2**31 - 1
+"""Primary keys are 32-bit on PostgreSQL; a larger id in a URL is a 422, never a driver overflow."""
+
+EntityId = Annotated[int, Path(ge=1, le=MAX_ENTITY_ID, description="a positive id")]

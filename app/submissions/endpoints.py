@@ -9,13 +9,14 @@ from pydantic import BaseModel, ConfigDict
 from sqlalchemy.orm import Session
 
 from app.accounts.dependencies import AdminUser, CurrentUser, OptionalUser
-from app.core.deps import SessionDep, SettingsDep, TasksDep
+from app.core.deps import EntityId, SessionDep, SettingsDep, TasksDep
 from app.models import Submission, User, utcnow
 from app.submissions import service
 from app.submissions.exceptions import InvalidSubmission, SubmissionNotFound
 from app.submissions.quota import QuotaStatus
 from app.submissions.repository import MethodRepository, SubmissionRepository
 from app.submissions.schemas import (
+    MethodUpdate,
     QuotaRead,
     ResultsRead,
     SubmissionAccepted,
@@ -177,23 +178,23 @@ def list_my_submissions(
 
 
 @router.get("/submissions/{submission_id}", response_model=SubmissionRead)
-def read_submission(submission_id: int, db: SessionDep, user: OptionalUser) -> SubmissionRead:
+def read_submission(submission_id: EntityId, db: SessionDep, user: OptionalUser) -> SubmissionRead:
     """Status and, once scored, results; others see it only after the owner publishes it."""
     return submission_read(db, service.get_visible(db, submission_id, user), user)
 
 
 @router.post("/submissions/{submission_id}/publish", response_model=SubmissionRead)
-def publish_submission(submission_id: int, db: SessionDep, user: CurrentUser) -> SubmissionRead:
+def publish_submission(submission_id: EntityId, db: SessionDep, user: CurrentUser) -> SubmissionRead:
     return submission_read(db, service.publish(db, submission_id, user), user)
 
 
 @router.post("/submissions/{submission_id}/unpublish", response_model=SubmissionRead)
-def unpublish_submission(submission_id: int, db: SessionDep, user: CurrentUser) -> SubmissionRead:
+def unpublish_submission(submission_id: EntityId, db: SessionDep, user: CurrentUser) -> SubmissionRead:
     return submission_read(db, service.unpublish(db, submission_id, user), user)
 
 
 @router.post("/submissions/{submission_id}/withdraw", response_model=SubmissionRead)
-def withdraw_submission(submission_id: int, db: SessionDep, user: CurrentUser) -> SubmissionRead:
+def withdraw_submission(submission_id: EntityId, db: SessionDep, user: CurrentUser) -> SubmissionRead:
     return submission_read(db, service.withdraw(db, submission_id, user), user)
 
 
@@ -217,23 +218,13 @@ class MethodRead(BaseModel):
     code_url: str
 
 
-class MethodUpdate(BaseModel):
-    setting: str | None = None
-    monocular: bool | None = None
-    description: str | None = None
-    runtime_s: float | None = None
-    hardware: str | None = None
-    paper_url: str | None = None
-    code_url: str | None = None
-
-
 @router.get("/methods", response_model=list[MethodRead], tags=["methods"])
 def list_my_methods(db: SessionDep, user: CurrentUser) -> list[MethodRead]:
     return [MethodRead.model_validate(m) for m in MethodRepository(db).of_user(user.id)]
 
 
 @router.get("/methods/{method_id}", response_model=MethodRead, tags=["methods"])
-def read_method(method_id: int, db: SessionDep, user: OptionalUser) -> MethodRead:
+def read_method(method_id: EntityId, db: SessionDep, user: OptionalUser) -> MethodRead:
     """A method is visible to its owner and, once one of its submissions is published, to everyone."""
     method = MethodRepository(db).get(method_id)
     if method is None:
@@ -248,7 +239,7 @@ def read_method(method_id: int, db: SessionDep, user: OptionalUser) -> MethodRea
 
 
 @router.patch("/methods/{method_id}", response_model=MethodRead, tags=["methods"])
-def update_method(method_id: int, body: MethodUpdate, db: SessionDep, user: CurrentUser) -> MethodRead:
+def update_method(method_id: EntityId, body: MethodUpdate, db: SessionDep, user: CurrentUser) -> MethodRead:
     method = MethodRepository(db).get(method_id)
     if method is None or method.user_id != user.id:
         raise SubmissionNotFound(f"you have no method {method_id}", code="method_not_found")
@@ -267,7 +258,7 @@ class ModerationUpdate(BaseModel):
 
 @router.post("/admin/submissions/{submission_id}", response_model=SubmissionRead, tags=["admin"])
 def moderate_submission(
-    submission_id: int, body: ModerationUpdate, db: SessionDep, admin: AdminUser
+    submission_id: EntityId, body: ModerationUpdate, db: SessionDep, admin: AdminUser
 ) -> SubmissionRead:
     """Admins: hide, flag, verify or mark a submission as a baseline."""
     flags = {k: v for k, v in body.model_dump().items() if v is not None}

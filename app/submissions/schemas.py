@@ -16,7 +16,7 @@ class SubmissionCreate(BaseModel):
     format: str = "tum"
     description: str = Field(default="", max_length=10_000)
     setting: str = Field(default="", max_length=100, description="sensors used: mono, stereo, +IMU, ...")
-    runtime_s: float | None = Field(default=None, ge=0)
+    runtime_s: float | None = Field(default=None, ge=0, allow_inf_nan=False)
     hardware: str = Field(default="", max_length=200)
     paper_url: str = Field(default="", max_length=500)
     code_url: str = Field(default="", max_length=500)
@@ -24,6 +24,18 @@ class SubmissionCreate(BaseModel):
         default=None, description="scale-free method: Sim(3) on mapping tracks (None: keep the method's)"
     )
     anonymous: bool = False
+
+
+class MethodUpdate(BaseModel):
+    """A method owner's edit of its metadata; limits as for `SubmissionCreate` (and the columns)."""
+
+    setting: str | None = Field(default=None, max_length=100)
+    monocular: bool | None = None
+    description: str | None = Field(default=None, max_length=10_000)
+    runtime_s: float | None = Field(default=None, ge=0, allow_inf_nan=False)
+    hardware: str | None = Field(default=None, max_length=200)
+    paper_url: str | None = Field(default=None, max_length=500)
+    code_url: str | None = Field(default=None, max_length=500)
 
 
 class QuotaRead(BaseModel):
