@@ -184,6 +184,8 @@ def format_result(result: PlaceRecResult, *, ref_name: str, loc_name: str) -> st
                 (f"recall ({metres:g} m, {degrees:g}°)", f"{pct:.1f} %  ({count} of {result.recall.queries})")
             )
         rows.append(("query frames answered", f"{result.recall.answered} of {result.recall.queries}"))
+        if result.recall.reason is not None:
+            rows.append(("map frame T_WG", f"not estimated: {result.recall.reason}"))
     width = max(len(name) for name, _ in rows)
     lines = [
         f"place recognition ({result.mode} mode)",

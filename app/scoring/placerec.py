@@ -37,6 +37,7 @@ from app.scoring.trajectory import NS_PER_S, Trajectory
 
 __all__ = [
     "CHI2_3DOF_0975",
+    "RECALL_MIN_INLIERS",
     "RECALL_THRESHOLDS",
     "AbsoluteRecall",
     "ChainTest",
@@ -60,6 +61,10 @@ CHI2_3DOF_0975 = 9.348
 RECALL_THRESHOLDS: tuple[tuple[float, float], ...] = ((0.25, 2.0), (0.5, 5.0), (5.0, 10.0))
 """(metres, degrees) of the long-term visual localization benchmark."""
 
+RECALL_MIN_INLIERS = 3
+"""Inlier localizations needed to estimate T_WG for absolute recall: one or two localizations
+define a transform that grades them against themselves, however wrong they are."""
+
 
 class PlaceRecMode(StrEnum):
     """How the chain test compares the Mahalanobis distance with the gate."""
@@ -78,6 +83,8 @@ class PlaceRecOptions:
     - `recall_thresholds` ((m, deg), ...); `query_tolerance_s` max |t_loc - t_query| for a
       localization to answer a query frame (half the 10 Hz image period)
     - `recall_gate_m`, `recall_gate_deg`: inlier gate of the robust T_WG estimate
+    - `recall_min_inliers`: the minimum consensus, i.e. inlier localizations needed to estimate
+      T_WG (default `RECALL_MIN_INLIERS`); with fewer, every query counts as not localized
     """
 
     mode: PlaceRecMode = PlaceRecMode.PAPER
@@ -92,6 +99,7 @@ class PlaceRecOptions:
     query_tolerance_s: float = 0.05
     recall_gate_m: float = 1.0
     recall_gate_deg: float = 10.0
+    recall_min_inliers: int = RECALL_MIN_INLIERS
 
     def __post_init__(self) -> None:
         try:
@@ -120,6 +128,14 @@ class PlaceRecOptions:
                 raise PlaceRecognitionError(f"option {name} must be a non-negative number, got {value!r}")
         if self.gravity_deg > 180.0:
             raise PlaceRecognitionError(f"option gravity_deg must be at most 180, got {self.gravity_deg!r}")
+        if isinstance(self.recall_min_inliers, bool) or not isinstance(self.recall_min_inliers, int):
+            raise PlaceRecognitionError(
+                f"option recall_min_inliers must be an integer, got {self.recall_min_inliers!r}"
+            )
+        if self.recall_min_inliers < 1:
+            raise PlaceRecognitionError(
+                f"option recall_min_inliers must be at least 1, got {self.recall_min_inliers!r}"
+            )
         for pair in self.recall_thresholds:
             if len(pair) != 2 or not all(math.isfinite(x) and x > 0 for x in pair):
                 raise PlaceRecognitionError(f"recall threshold {pair!r} must be (metres > 0, degrees > 0)")
@@ -250,7 +266,9 @@ class PlaceRecResult:
                 "localized": list(self.recall.localized),
                 "answered": self.recall.answered,
                 "inliers": self.recall.inliers,
+                "min_inliers": self.options.recall_min_inliers,
                 "T_WG": self.recall.T_WG.tolist() if self.recall.T_WG is not None else None,
+                "T_WG_reason": self.recall.reason,
             }
         return {
             "s_prf_reason": self.s_prf_reason,

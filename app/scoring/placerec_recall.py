@@ -15,6 +15,11 @@ transform `T_WG`. It is estimated robustly from all localizations, each of which
    solved in closed form (weighted Umeyama with rotation terms, SVD with the reflection fix), so
    collinear localizations along one corridor stay well posed.
 
+A transform fitted to one or two localizations would grade them against themselves (a single
+localization 50 m off agrees perfectly with the T_WG it proposes), so the estimate needs a minimum
+consensus: at least `recall_min_inliers` (default 3) localizations in its final inlier set. Below
+it, T_WG is not estimated and every query frame counts as not localized (0 %), with the reason.
+
 Then each query frame (1 Hz) is answered by the localization nearest in time within
 `query_tolerance_s` (the localization of that image frame); the query counts as localized within
 (τ m, α deg) when `|T_WG T_GC,k - T_WC(t_k)|` has position error <= τ and rotation angle <= α.
@@ -52,8 +57,10 @@ class AbsoluteRecall:
 
     - `thresholds` ((metres, degrees), ...); `percent` and `localized` per threshold
     - `queries` query frames inside the ground truth's range; `answered` those with a localization
-    - `T_WG` (4, 4) the estimated map-to-world transform (None without any usable localization)
-    - `inliers` localizations in the final inlier set of the estimate
+    - `T_WG` (4, 4) the estimated map-to-world transform; None when it could not be estimated
+      (no localization in the ground truth's range, or fewer inliers than the minimum consensus)
+    - `inliers` localizations in the final inlier set of the consensus
+    - `reason` why T_WG was not estimated (None when it was)
     """
 
     thresholds: tuple[tuple[float, float], ...]
@@ -63,6 +70,7 @@ class AbsoluteRecall:
     answered: int
     T_WG: FloatArray | None
     inliers: int
+    reason: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -204,10 +212,27 @@ def absolute_recall(
             )
     n_queries = int(queries.shape[0])
 
+    # Each query is answered by the nearest localization in time, within the tolerance.
+    tol_ns = round(options.query_tolerance_s * 1e9)
+    answered = np.zeros(n_queries, dtype=bool)
+    nearest = np.zeros(n_queries, dtype=np.intp)
+    if loc_t.shape[0]:
+        right = np.searchsorted(loc_t, queries)
+        left = np.clip(right - 1, 0, loc_t.shape[0] - 1)
+        right = np.clip(right, 0, loc_t.shape[0] - 1)
+        nearest = np.where(np.abs(loc_t[right] - queries) < np.abs(queries - loc_t[left]), right, left)
+        answered = (np.abs(loc_t[nearest] - queries) <= tol_ns) & at.valid[nearest]
+    n_answered = int(np.count_nonzero(answered))
+
+    def not_estimated(inliers: int, reason: str) -> AbsoluteRecall:
+        zero = tuple(0 for _ in thresholds)
+        return AbsoluteRecall(
+            thresholds, tuple(0.0 for _ in thresholds), zero, n_queries, n_answered, None, inliers, reason
+        )
+
     usable = np.flatnonzero(at.valid)
     if usable.size == 0:
-        zero = tuple(0 for _ in thresholds)
-        return AbsoluteRecall(thresholds, tuple(0.0 for _ in thresholds), zero, n_queries, 0, None, 0)
+        return not_estimated(0, "no localization lies within the ground truth's time range")
 
     sigma_theta = math.sqrt(options.loc_var_theta_rad2)
     T_WG, inlier_mask = estimate_T_WG(
@@ -220,14 +245,14 @@ def absolute_recall(
         options.loc_sigma_xy_m,
         sigma_theta,
     )
+    n_inliers = int(inlier_mask.sum())
+    if n_inliers < options.recall_min_inliers:
+        return not_estimated(
+            n_inliers,
+            f"only {n_inliers} localization(s) agree on it, the minimum consensus is "
+            f"{options.recall_min_inliers}",
+        )
 
-    # Each query is answered by the nearest localization in time, within the tolerance.
-    tol_ns = round(options.query_tolerance_s * 1e9)
-    right = np.searchsorted(loc_t, queries)
-    left = np.clip(right - 1, 0, loc_t.shape[0] - 1)
-    right = np.clip(right, 0, loc_t.shape[0] - 1)
-    nearest = np.where(np.abs(loc_t[right] - queries) < np.abs(queries - loc_t[left]), right, left)
-    answered = (np.abs(loc_t[nearest] - queries) <= tol_ns) & at.valid[nearest]
     k = nearest[answered]
     pos, rot = _residuals(T_WG[:3, :3], T_WG[:3, 3], loc_p[k], loc_R[k], at.positions[k], at.rotations[k])
     localized = tuple(int(np.count_nonzero((pos <= m) & (rot <= d))) for m, d in thresholds)
@@ -237,7 +262,7 @@ def absolute_recall(
         percent=percent,
         localized=localized,
         queries=n_queries,
-        answered=int(np.count_nonzero(answered)),
+        answered=n_answered,
         T_WG=T_WG,
-        inliers=int(inlier_mask.sum()),
+        inliers=n_inliers,
     )

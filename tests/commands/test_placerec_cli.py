@@ -135,6 +135,17 @@ def test_table_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Non
     assert "place recognition (paper mode)" in out
     assert "outliers N_fp" in out and "failed pairs 2 of 29" in out
     assert "recall (0.25 m, 2°)" in out and "96.7 %" in out
+    assert "T_WG" not in out
+
+
+def test_table_says_why_t_wg_was_not_estimated(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    ref_path, _, _, loc = _session(tmp_path)
+    two = tmp_path / "two.txt"
+    write_trajectory(two, loc.subset(np.array([0, 1])), "tum")
+    assert main(["placerec", str(ref_path), str(two)]) == 0
+    out = capsys.readouterr().out
+    assert "0.0 %  (0 of 30)" in out and "query frames answered  2 of 30" in out
+    assert "not estimated: only 2 localization(s) agree on it, the minimum consensus is 3" in out
 
 
 @pytest.mark.parametrize(

@@ -175,3 +175,65 @@ def test_default_grid_and_frame_subsampling() -> None:
     assert np.all(np.isin(picked, frames))
     assert np.all(np.abs(np.diff(picked) - S) < 10_000_000)
     assert select_query_frames(frames[:1]).tolist() == frames[:1].tolist()
+
+
+def _few(n_good: int, gross: bool = False) -> tuple[Trajectory, Trajectory]:
+    """`n_good` accurate localizations at the first query frames of a 20 s loop, then optionally
+    one 50 m / 90 deg off; the map frame G is T_GW_true()."""
+    rng = np.random.default_rng(11)
+    ref = loop_reference(duration_s=20.0)
+    q = default_query_times(int(ref.t_ns[0]), int(ref.t_ns[-1]))
+    n = n_good + int(gross)
+    err = np.zeros((n, 3))
+    if gross:
+        err[-1, :2] = [30.0, 40.0]
+    loc = localize(ref, q[:n], T_GW_true(), rng, err)
+    if gross:
+        R = loc.rotations()
+        R[-1] = rot_z(np.array([math.pi / 2]))[0] @ R[-1]
+        loc = Trajectory.create(loc.t_ns, loc.positions, Rotation.from_matrix(R).as_quat())
+    return ref, loc
+
+
+def test_a_single_localization_50_m_and_90_deg_off_does_not_grade_itself() -> None:
+    ref, loc = _few(0, gross=True)
+    r = evaluate_place_recognition(ref, loc)
+    assert r.recall is not None and r.recall.queries == 20 and r.recall.answered == 1
+    assert r.recall.localized == (0, 0, 0) and r.recall.percent == (0.0, 0.0, 0.0)
+    assert r.recall.T_WG is None and r.recall.inliers == 1
+    assert r.recall.reason == "only 1 localization(s) agree on it, the minimum consensus is 3"
+    details = r.details()["recall"]
+    assert details["T_WG"] is None and details["min_inliers"] == 3
+    assert details["T_WG_reason"] == r.recall.reason
+    assert list(r.to_dict()["recall"]) == ["thresholds", "percent", "queries"]  # the §9 shape
+
+
+@pytest.mark.parametrize(
+    ("n_good", "gross", "min_inliers", "localized"),
+    [
+        (3, False, 3, 3),  # exactly the minimum consensus: estimated, all three within 0.25 m, 2 deg
+        (3, True, 3, 3),  # the gross one is an outlier of a 3-strong consensus and counts against
+        (2, False, 3, 0),  # one short: not estimated, nothing localized
+        (2, True, 3, 0),  # two agree, the third is gross: still one short
+        (2, False, 2, 2),  # the constant is an option
+    ],
+)
+def test_minimum_consensus_on_both_sides_of_the_threshold(
+    n_good: int, gross: bool, min_inliers: int, localized: int
+) -> None:
+    ref, loc = _few(n_good, gross)
+    r = evaluate_place_recognition(ref, loc, PlaceRecOptions(recall_min_inliers=min_inliers))
+    assert r.recall is not None and r.recall.queries == 20
+    assert r.recall.answered == n_good + int(gross) and r.recall.inliers == n_good
+    assert r.recall.localized == (localized, localized, localized)
+    assert r.recall.percent == pytest.approx([100.0 * localized / 20] * 3, abs=1e-12)
+    assert (r.recall.T_WG is not None) == (localized > 0)
+    assert (r.recall.reason is None) == (localized > 0)
+    if r.recall.T_WG is not None:
+        np.testing.assert_allclose(r.recall.T_WG, np.linalg.inv(T_GW_true()), atol=0.05)
+
+
+@pytest.mark.parametrize("bad", [0, -1, 2.5, True])
+def test_minimum_consensus_must_be_a_positive_integer(bad: object) -> None:
+    with pytest.raises(PlaceRecognitionError, match="recall_min_inliers"):
+        PlaceRecOptions(recall_min_inliers=bad)  # type: ignore[arg-type]
