@@ -26,13 +26,36 @@ if TYPE_CHECKING:
 FORMATS = ("tum", "kitti", "euroc", "drive")
 
 
-def _positive_float(text: str) -> float:
+MIN_INTERVAL_M = 0.01
+"""Smallest s_PRF bin length accepted on the command line (m): 1 cm is far below any localizer's
+spacing; smaller values only make the histogram huge."""
+
+
+def _finite_float(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _interval_m(text: str) -> float:
+    value = _finite_float(text)
+    if value < MIN_INTERVAL_M:
+        raise argparse.ArgumentTypeError(
+            f"the s_PRF bin length must be at least {MIN_INTERVAL_M:g} m, got {text!r}"
+        )
+    return value
+
+
+def _gravity_deg(text: str) -> float:
+    value = _finite_float(text)
+    if not 0.0 < value < 180.0:
+        raise argparse.ArgumentTypeError(
+            f"the gravity threshold must be strictly between 0 and 180 degrees, got {text!r}"
+        )
     return value
 
 
@@ -64,14 +87,18 @@ def register(subparsers: Any) -> None:
         help="paper: sqrt-Mahalanobis > 9.348 fails a pair, as the authors; strict: squared (default paper)",
     )
     parser.add_argument(
-        "--interval-m", type=_positive_float, default=5.0, metavar="M", help="s_PRF bin length Δ in m (5)"
+        "--interval-m",
+        type=_interval_m,
+        default=5.0,
+        metavar="M",
+        help=f"s_PRF bin length Δ in m, at least {MIN_INTERVAL_M:g} (5)",
     )
     parser.add_argument(
         "--gravity-deg",
-        type=_positive_float,
+        type=_gravity_deg,
         default=15.0,
         metavar="DEG",
-        help="gravity check threshold (15)",
+        help="gravity check threshold in degrees, in (0, 180) (15)",
     )
     parser.add_argument(
         "--reference-kind",

@@ -37,6 +37,7 @@ from app.scoring.trajectory import NS_PER_S, Trajectory
 
 __all__ = [
     "CHI2_3DOF_0975",
+    "MAX_PRF_BINS",
     "RECALL_MIN_INLIERS",
     "RECALL_THRESHOLDS",
     "AbsoluteRecall",
@@ -60,6 +61,10 @@ CHI2_3DOF_0975 = 9.348
 
 RECALL_THRESHOLDS: tuple[tuple[float, float], ...] = ((0.25, 2.0), (0.5, 5.0), (5.0, 10.0))
 """(metres, degrees) of the long-term visual localization benchmark."""
+
+MAX_PRF_BINS = 10_000_000
+"""Most s_PRF bins (ceil(L / Δ)) the evaluation builds: 10^7 bins of 5 m are 50 000 km of path, so
+more means a bin length far too small for the path, not a real session."""
 
 RECALL_MIN_INLIERS = 3
 """Inlier localizations needed to estimate T_WG for absolute recall: one or two localizations
@@ -350,9 +355,16 @@ def cumulative_distance(positions: FloatArray) -> FloatArray:
 def prf_histogram(distance_m: FloatArray, length_m: float, interval_m: float) -> tuple[FloatArray, IntArray]:
     """Eq. 6's bins: m = ceil(L/Δ) bins [iΔ, (i+1)Δ) (one bin when L = 0), d = mΔ in the last.
 
-    Returns (edges (m + 1,), counts (m,)) for the distances (n,) in [0, L].
+    Returns (edges (m + 1,), counts (m,)) for the distances (n,) in [0, L]. Raises
+    PlaceRecognitionError when m would exceed MAX_PRF_BINS.
     """
-    n_bins = max(1, math.ceil(length_m / interval_m))
+    ratio = length_m / interval_m
+    if not ratio <= MAX_PRF_BINS:  # also catches an infinite ratio from a subnormal Δ
+        raise PlaceRecognitionError(
+            f"option interval_m: a path of {length_m:g} m in s_PRF bins of {interval_m:g} m would need "
+            f"{ratio:.3g} bins, more than {MAX_PRF_BINS:.0e}; choose a larger interval_m"
+        )
+    n_bins = max(1, math.ceil(ratio))
     edges = np.arange(n_bins + 1, dtype=np.float64) * interval_m
     index = np.minimum(np.floor(distance_m / interval_m).astype(np.intp), n_bins - 1)
     counts = np.bincount(index, minlength=n_bins).astype(np.int64)

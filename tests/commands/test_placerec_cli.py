@@ -187,12 +187,45 @@ def test_unusable_reference_and_missing_files_exit_2(
     assert capsys.readouterr().err.startswith("error: --query-times")
 
 
-def test_bad_option_values_are_rejected_by_the_parser(tmp_path: Path) -> None:
+GRAVITY_MESSAGE = "argument --gravity-deg: the gravity threshold must be strictly between 0 and 180"
+
+
+@pytest.mark.parametrize(
+    ("bad", "message"),
+    [
+        (["--interval-m", "1e-300"], "argument --interval-m: the s_PRF bin length must be at least 0.01 m"),
+        (["--interval-m", "0.0099"], "argument --interval-m: the s_PRF bin length must be at least 0.01 m"),
+        (["--interval-m", "0"], "argument --interval-m: the s_PRF bin length must be at least 0.01 m"),
+        (["--interval-m", "inf"], "argument --interval-m: expected a finite number, got 'inf'"),
+        (["--interval-m", "five"], "argument --interval-m: expected a number, got 'five'"),
+        (["--gravity-deg", "0"], GRAVITY_MESSAGE),
+        (["--gravity-deg", "180"], GRAVITY_MESSAGE),
+        (["--gravity-deg", "-5"], GRAVITY_MESSAGE),
+        (["--gravity-deg", "nan"], "argument --gravity-deg: expected a finite number, got 'nan'"),
+        (["--mode", "loose"], "argument --mode: invalid choice: 'loose'"),
+    ],
+)
+def test_bad_option_values_are_rejected_by_the_parser(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], bad: list[str], message: str
+) -> None:
     ref_path, loc_path, _, _ = _session(tmp_path)
-    for bad in (["--interval-m", "0"], ["--gravity-deg", "nan"], ["--mode", "loose"]):
-        with pytest.raises(SystemExit) as exc:
-            main(["placerec", str(ref_path), str(loc_path), *bad])
-        assert exc.value.code == 2
+    with pytest.raises(SystemExit) as exc:
+        main(["placerec", str(ref_path), str(loc_path), *bad])
+    assert exc.value.code == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and message in captured.err and "Traceback" not in captured.err
+
+
+def test_the_smallest_bin_length_and_widest_gravity_threshold_are_accepted(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    ref_path, loc_path, ref, loc = _session(tmp_path)
+    args = ["placerec", str(ref_path), str(loc_path), "--json", "--interval-m", "0.01"]
+    assert main([*args, "--gravity-deg", "179.9"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    expected = evaluate_place_recognition(ref, loc, PlaceRecOptions(interval_m=0.01, gravity_deg=179.9))
+    assert out["interval_m"] == 0.01 and out["s_prf"] == pytest.approx(expected.s_prf, rel=1e-12)
+    assert len(expected.figure.bin_counts) == 2990  # ceil(29.9 m / 1 cm)
 
 
 def test_a_localization_file_without_poses_means_nothing_was_localized(

@@ -16,6 +16,7 @@ from app.scoring.errors import PlaceRecognitionError
 from app.scoring.geometry import R_C_CP, rot_z
 from app.scoring.interpolation import interpolate_se3
 from app.scoring.placerec import (
+    MAX_PRF_BINS,
     PlaceRecMode,
     PlaceRecOptions,
     evaluate_place_recognition,
@@ -592,3 +593,19 @@ def test_pooling_sums_counts_and_divides_sums() -> None:
     assert pooled["recall"]["queries"] == sum(rc.queries for rc in recalls if rc is not None)
     with pytest.raises(PlaceRecognitionError):
         pool_place_recognition([])
+
+
+@pytest.mark.parametrize("interval_m", [1e-300, 5e-324, 29.9 / (MAX_PRF_BINS + 1)])
+def test_an_absurd_bin_count_is_a_place_recognition_error_not_a_crash(interval_m: float) -> None:
+    ref = planar([0.0, 29.9], [0.0, 29.9])
+    loc = planar([5.0, 6.0], [5.0, 6.0])
+    with pytest.raises(PlaceRecognitionError, match=r"option interval_m: .* choose a larger interval_m"):
+        evaluate_place_recognition(ref, loc, PlaceRecOptions(interval_m=interval_m))
+    with pytest.raises(PlaceRecognitionError, match=r"more than 1e\+07"):
+        prf_histogram(np.array([1.0]), 29.9, interval_m)
+
+
+def test_the_largest_allowed_bin_count_is_built() -> None:
+    edges, counts = prf_histogram(np.array([0.0, 1.0]), 1.0, 1.0 / MAX_PRF_BINS)
+    assert counts.shape == (MAX_PRF_BINS,) and edges.shape == (MAX_PRF_BINS + 1,)
+    assert int(counts.sum()) == 2 and counts[0] == 1 and counts[-1] == 1
