@@ -68,7 +68,7 @@ from app.scoring.placerec import (
     pool_place_recognition,
 )
 from app.scoring.placerec_recall import select_query_frames
-from app.scoring.trajectory import Trajectory
+from app.scoring.trajectory import NS_PER_S, IntArray, Trajectory
 from app.submissions import archive
 from app.submissions.repository import SubmissionRepository
 
@@ -200,8 +200,69 @@ def _parse_all(
             raise InvalidTrajectoryFile(file.member, f"not UTF-8 text (byte {exc.start})") from None
         times = benchmarks.load_image_timestamps(db, entry.session) if fmt is TrajectoryFormat.KITTI else None
         trajectory = parse_trajectory(text, fmt, source=file.member, times_ns=times, allow_empty=allow_empty)
+        if allow_empty:
+            rate_hz = benchmarks.track_spec(submission.track).place_recognition.query_rate_hz
+            queries = select_query_frames(benchmarks.load_image_timestamps(db, entry.session), rate_hz)
+            _check_answers_query_frames(trajectory, queries, text, file.member)
         parsed.append(_Parsed(entry, file.member, trajectory))
     return parsed
+
+
+QUERY_FRAME_TOLERANCE_NS = 1_000_000
+"""A localization answers the query frame stamped within 1 ms of it (TUM files written to the µs)."""
+
+
+def _check_answers_query_frames(
+    localizations: Trajectory, query_t_ns: IntArray, text: str, member: str
+) -> None:
+    """Place-recognition track rule: every localization answers one query frame of its session (the
+    1 Hz image frames of `select_query_frames`, the ones absolute recall counts), at most once.
+
+    Without it the paper's counts can be gamed: §4.8 gives localizations outside the reference's time
+    range weight 0, so padding a file with them raises N_tp/L without bound, and so does submitting
+    an odometry stream at the camera rate. Raises InvalidTrajectoryFile naming the file and line.
+    """
+    t = localizations.t_ns
+    if t.shape[0] == 0:
+        return
+    if query_t_ns.shape[0] == 0:
+        raise InvalidTrajectoryFile(member, "this session has no query frame: the file must be empty")
+    right = np.clip(np.searchsorted(query_t_ns, t), 0, query_t_ns.shape[0] - 1)
+    left = np.maximum(right - 1, 0)
+    nearest = np.where(np.abs(query_t_ns[left] - t) <= np.abs(query_t_ns[right] - t), left, right)
+    off = np.abs(query_t_ns[nearest] - t) > QUERY_FRAME_TOLERANCE_NS
+    repeated = np.zeros_like(off)  # a second answer to a frame that an earlier pose answered
+    repeated[1:] = (nearest[1:] == nearest[:-1]) & ~off[1:] & ~off[:-1]
+    bad = np.flatnonzero(off | repeated)
+    if bad.size == 0:
+        return
+    k = int(bad[0])
+    stamp = f"{t[k] // NS_PER_S}.{t[k] % NS_PER_S:09d} s"
+    problem = (
+        f"localization at {stamp} answers the same query frame as the one before it"
+        if not off[k]
+        else f"localization at {stamp} is not a query frame of this session"
+    )
+    raise InvalidTrajectoryFile(
+        member,
+        f"{problem}: a place-recognition file holds at most one localization per query frame, the "
+        f"session's image timestamps taken at 1 Hz (for each whole second from the first image, the "
+        f"nearest image; {query_t_ns.shape[0]} query frames here), stamped within 1 ms",
+        _data_line_number(text, k),
+    )
+
+
+def _data_line_number(text: str, row: int) -> int | None:
+    """1-based file line of data row `row` (blank lines, `#` comments and a CSV header skipped)."""
+    seen = -1
+    for number, raw in enumerate(text.split("\n"), start=1):
+        content = raw.split("#", 1)[0].strip()
+        if not content or (seen == -1 and content[:1].isalpha()):
+            continue
+        seen += 1
+        if seen == row:
+            return number
+    return None
 
 
 def _flat_trajectory_metrics(

@@ -14,7 +14,7 @@ from app.models import AggregateResult, BenchmarkSession, SessionResult, Submiss
 from app.scoring import SCORER_VERSION
 from app.scoring.evaluation import evaluate_trajectory
 from app.scoring.formats import parse_trajectory
-from app.submissions.scoring import claim_submission, score_submission
+from app.submissions.scoring import ScoreOutcome, claim_submission, score_submission
 from tests.service_helpers import (
     TEST_SESSIONS,
     estimate_text,
@@ -190,13 +190,53 @@ def test_a_place_recognition_file_without_localizations_counts_as_n_p_zero_not_r
     outcome = score_submission(db, sub.id, worker_id="w1")
     db.commit()
     assert outcome.action == "scored", outcome.error
-    names = dict(db.execute(select(BenchmarkSession.id, BenchmarkSession.name)).tuples().all())
+    names = {row.id: row.name for row in db.execute(select(BenchmarkSession.id, BenchmarkSession.name))}
     rows = {names[r.session_id]: r for r in db.scalars(select(SessionResult))}
     assert rows[silent].ok and rows[silent].metrics["n_p"] == 0
     assert rows[silent].metrics["n_tp"] == 0.0
     aggregate = db.scalars(select(AggregateResult)).one()
     assert aggregate.complete
     assert aggregate.metrics["n_p"] == rows[answered].metrics["n_p"] > 0
+
+
+def _placerec_submission(db: Session, first_session_text: str) -> ScoreOutcome:
+    """Score a place-recognition submission whose first session holds `first_session_text`."""
+    files = {
+        session_to_filename(name): "\n".join(estimate_text(i + 1, scale=1.0).splitlines()[::20])
+        for i, name in enumerate(TEST_SESSIONS)
+    }
+    files[session_to_filename(TEST_SESSIONS[0])] = first_session_text
+    sub = submit(db, make_user(db), zip_archive(files), track="place-recognition")
+    outcome = score_submission(db, sub.id, worker_id="w1")
+    db.commit()
+    return outcome
+
+
+def test_localizations_padded_beyond_the_session_are_rejected_naming_file_and_line(tiny: Session) -> None:
+    # §4.8 gives a localization without a reference pose weight 0, so each would count as a true
+    # positive: 50 copies of the last pose an hour after the session would inflate N_tp/L.
+    answered = "\n".join(estimate_text(1, scale=1.0).splitlines()[::20])
+    last = answered.splitlines()[-1].split()
+    t_last = int(last[0].split(".")[0])
+    padding = [" ".join([f"{t_last + 3600 + k}.000000000", *last[1:]]) for k in range(50)]
+    text = "# padded\n" + answered + "\n" + "\n".join(padding) + "\n"
+    outcome = _placerec_submission(tiny, text)
+    assert outcome.action == "rejected"
+    member = session_to_filename(TEST_SESSIONS[0])
+    first_pad_line = 1 + len(answered.splitlines()) + 1
+    assert outcome.error is not None
+    assert outcome.error.startswith(f"{member}:{first_pad_line}: localization at {t_last + 3600}.000000000 s")
+    assert "is not a query frame" in outcome.error
+    assert _count(tiny, AggregateResult) == 0
+
+
+def test_localizations_at_the_camera_rate_are_rejected_not_counted(tiny: Session) -> None:
+    # An odometry stream at 10 Hz submitted as localizations: the first frame between two query
+    # frames answers none.
+    outcome = _placerec_submission(tiny, estimate_text(1, scale=1.0))
+    assert outcome.action == "rejected"
+    assert outcome.error is not None and "is not a query frame" in outcome.error
+    assert outcome.error.startswith(f"{session_to_filename(TEST_SESSIONS[0])}:2: ")
 
 
 def test_an_empty_file_on_a_trajectory_track_is_rejected_naming_it(tiny: Session) -> None:
@@ -226,3 +266,15 @@ def test_a_method_declared_monocular_is_aligned_with_sim3_on_the_mapping_track(t
     assert rows[metric.id]["alignment"]["method"] == "se3" and rows[mono.id]["alignment"]["method"] == "sim3"
     assert rows[mono.id]["alignment"]["scale"] == pytest.approx(1 / 1.05, rel=1e-9)
     assert rows[mono.id]["ate"]["trans"]["rmse"] < 1e-9 < rows[metric.id]["ate"]["trans"]["rmse"]
+
+
+def test_two_localizations_answering_one_query_frame_are_rejected(tiny: Session) -> None:
+    answered = "\n".join(estimate_text(1, scale=1.0).splitlines()[::20]).splitlines()
+    first = answered[0].split()
+    seconds, fraction = first[0].split(".")
+    again = " ".join([f"{seconds}.{int(fraction.ljust(9, '0')) + 500_000:09d}", *first[1:]])  # +0.5 ms
+    outcome = _placerec_submission(tiny, "\n".join([answered[0], again, *answered[1:]]))
+    assert outcome.action == "rejected"
+    assert outcome.error is not None
+    assert outcome.error.startswith(f"{session_to_filename(TEST_SESSIONS[0])}:2: ")
+    assert "answers the same query frame as the one before it" in outcome.error
