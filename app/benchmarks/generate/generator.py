@@ -5,6 +5,9 @@ motion (`motion`), image times at 10 Hz, true camera poses `T_FC = T_FV · T_VC`
 roll/pitch vibration on rough floors), the lidar reference `T_WL_C` in the session's own lidar map
 frame W_L (a planar frame near the start pose, as a 2-D lidar SLAM sets it) and wheel odometry
 `T_C(t0)C` from simulated encoders (`odometry`). Then baselines for every track (`baselines`).
+A session's `length_m` in benchmark.yaml is the path length of the true camera trajectory at
+image times; the lidar reference's errors are smooth in space (`odometry.lidar_groundtruth`), so
+groundtruth.txt has the same path length to ~0.5 % and stands still when the robot does.
 
 Determinism: every random stream is `numpy.random.default_rng([seed, crc32(name), stream])`, keyed
 by the location or session name, so a session does not change when others are added, and the
@@ -51,7 +54,9 @@ from app.benchmarks.generate.motion import interpolate_planar, simulate_motion
 from app.benchmarks.generate.odometry import (
     gauss_markov,
     lidar_groundtruth,
+    lidar_progress,
     planar_to_se3,
+    progress_activity,
     simulate_encoders,
     small_rotations,
     wheel_odometry_camera_poses,
@@ -78,7 +83,7 @@ from app.scoring.trajectory import Trajectory
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-GENERATOR_VERSION = "1"
+GENERATOR_VERSION = "2"  # 2: smooth, progress-indexed lidar ground-truth errors; no rocking at rest
 IMAGE_RATE_HZ = 10.0
 LOCAL_UTC_OFFSET = timedelta(hours=8)
 BASELINES_DIR = "baselines"
@@ -127,8 +132,11 @@ def simulate_session(plan: SessionPlan, floor: FloorPlan, seed: int) -> Simulate
     t_ns = t0_ns + np.round(tau * 1e9).astype(np.int64)
     tau = (t_ns - t0_ns) / 1e9
     x, y, theta = interpolate_planar(motion, tau)
-    # Rough floors rock the robot a little (≈0.15° roll/pitch, 0.5 s correlation).
-    vibration = np.radians(gauss_markov(rng_img, count, 0.15, 5.0, 2))
+    progress = lidar_progress(motion, tau)
+    # Rough floors rock the moving robot a little (≈0.15° roll/pitch, 0.5 s correlation); at rest
+    # it stands still (the rocking fades with the progress rate).
+    activity = progress_activity(progress, IMAGE_RATE_HZ)
+    vibration = np.radians(gauss_markov(rng_img, count, 0.15, 5.0, 2)) * activity[:, None]
     T_FV = planar_to_se3(x, y, theta)
     T_FV[:, :3, :3] = T_FV[:, :3, :3] @ small_rotations(vibration[:, 0], vibration[:, 1], np.zeros(count))
     T_VC = nominal_T_VC()
@@ -140,7 +148,9 @@ def simulate_session(plan: SessionPlan, floor: FloorPlan, seed: int) -> Simulate
         theta[:1] + np.radians(rng_frames.normal(0.0, 3.0, 1)),
     )[0]
     T_WL_F = se3_inverse(start[None])[0]
-    groundtruth = lidar_groundtruth(T_WL_F[None] @ T_FC, IMAGE_RATE_HZ, _rng(seed, name, _GROUNDTRUTH))
+    groundtruth = lidar_groundtruth(
+        T_WL_F[None] @ T_FC, progress, IMAGE_RATE_HZ, _rng(seed, name, _GROUNDTRUTH)
+    )
     log = simulate_encoders(motion, WHEELS, _rng(seed, name, _ENCODERS))
     odometry = wheel_odometry_camera_poses(log, WHEELS, T_VC, tau)
     return SimulatedSession(plan, t_ns, T_FC, T_WL_F, groundtruth, odometry)
@@ -259,6 +269,9 @@ def _write_benchmark(root: Path, plan: BenchmarkPlan, seed: int) -> GenerationRe
             (directory / ODOMETRY_FILE).write_text(_tum(sim.t_ns, sim.odometry), encoding="utf-8")
             if s.groundtruth:
                 (directory / GROUNDTRUTH_FILE).write_text(_tum(sim.t_ns, sim.groundtruth), encoding="utf-8")
+            # length_m: path length of the TRUE camera trajectory at image times (the reference path
+            # without its errors); groundtruth.txt's own path length is within ~0.5 % of it, and both
+            # within a few % of the planned route length (Table III's L for the named sessions).
             length = float(np.linalg.norm(np.diff(sim.T_FC[:, :3, 3], axis=0), axis=1).sum())
             facts[s.name] = (round(length, 2), round((int(sim.t_ns[-1]) - int(sim.t_ns[0])) / 1e9, 3))
             images += len(sim.t_ns)

@@ -13,9 +13,19 @@ geometry by the differential-drive model into planar V poses, interpolates them 
 lifts them to 3-D (z = 0, no roll/pitch) and moves them to the camera with T_VC:
 `T_C(t0)C(t) = T_VC⁻¹ · T_V(t0)V(t) · T_VC`.
 
-Ground truth `T_WL_C` is the true camera pose in the session's lidar map frame W_L with lidar-SLAM
-like errors: white plus slowly correlated position noise (≈5 cm total in the plane, 0.5 cm in z)
-and heading noise (σ ≈ 0.22°, under 1°), tiny roll/pitch noise.
+Ground truth `T_WL_C` is the true camera pose in the session's lidar map frame W_L with the errors
+of scan matching against a lidar map (`lidar_groundtruth`). Those errors are locally smooth: a
+scan matched against the same map from nearly the same place lands in nearly the same wrong place,
+so the error changes with where the robot is, not with time. The model is a second-order
+Gauss-Markov process (two cascaded first-order stages, correlation length `GT_CORRELATION_M` each)
+indexed by the lidar's *progress* u — distance travelled by V plus `GT_TURN_M_PER_RAD` metres per
+radian turned (a turn in place changes what the scanner sees) — with σ `GT_SIGMA_XY_M` per
+horizontal axis (≈5 cm 2-D RMS), `GT_SIGMA_Z_M` in z, `GT_SIGMA_YAW_DEG` in heading and
+`GT_SIGMA_TILT_DEG` in roll/pitch (well under 1° overall), plus white per-frame jitter of
+`GT_JITTER_MOVING_M` while moving and `GT_JITTER_STILL_M` at rest. A second-order process has
+smooth increments (frame-to-frame change ≈ σ·Δu/ℓ, about a millimetre at 1 m/s), so the reference
+path length stays within a fraction of a percent of the true one; while the robot stands still u
+does not advance and the reference stands still up to the sub-millimetre jitter.
 """
 
 from __future__ import annotations
@@ -149,14 +159,82 @@ def small_rotations(roll: FloatArray, pitch: FloatArray, yaw: FloatArray) -> Flo
     return R
 
 
-def lidar_groundtruth(T_WC_true: FloatArray, rate_hz: float, rng: np.random.Generator) -> FloatArray:
-    """(N, 4, 4) true camera poses perturbed like a 2-D lidar SLAM reference (world-frame errors)."""
+# Lidar ground-truth error model (see the module docstring).
+GT_SIGMA_XY_M = 0.035  # per horizontal axis: 2-D RMS ≈ 5 cm
+GT_SIGMA_Z_M = 0.005
+GT_SIGMA_YAW_DEG = 0.15
+GT_SIGMA_TILT_DEG = 0.03  # roll and pitch each
+GT_CORRELATION_M = 2.5  # per stage; the cascade's error decorrelates over ≈ 2.7 ℓ ≈ 7 m of progress
+GT_TURN_M_PER_RAD = 0.5  # progress of a turn in place (a 90° turn ≈ 0.8 m)
+GT_GRID_M = 0.05  # progress step of the sampled process (interpolated linearly to the frames)
+GT_JITTER_MOVING_M = 0.0015  # per axis, white, at full activity (scan motion distortion)
+GT_JITTER_STILL_M = 0.00005  # per axis, white, at rest (repeated scans of a static scene agree)
+GT_JITTER_DEG = 0.01  # heading, white, at full activity
+GT_FULL_ACTIVITY_M_PER_S = 0.5  # progress rate from which the jitter is at its moving level
+
+
+def lidar_progress(motion: Motion, t_s: FloatArray) -> FloatArray:
+    """(N,) progress u (m) of the lidar at times `t_s` (s from start): distance + turning, non-decreasing.
+
+    u advances by |v|·dt + `GT_TURN_M_PER_RAD`·|ω|·dt; it is exactly constant while the robot rests,
+    so everything indexed by u (the ground-truth error) is too.
+    """
+    du = (np.abs(motion.v) + GT_TURN_M_PER_RAD * np.abs(motion.omega)) * DT_S
+    u = np.concatenate([[0.0], np.cumsum(du)])
+    out: FloatArray = np.interp(t_s, np.arange(len(u)) * DT_S, u)
+    return out
+
+
+def progress_activity(progress_m: FloatArray, rate_hz: float) -> FloatArray:
+    """(N,) in [0, 1]: progress rate at each frame relative to `GT_FULL_ACTIVITY_M_PER_S` (0 at rest)."""
+    if len(progress_m) < 2:
+        return np.zeros(len(progress_m))
+    rate = np.gradient(progress_m) * rate_hz  # m/s, central differences
+    out: FloatArray = np.clip(rate / GT_FULL_ACTIVITY_M_PER_S, 0.0, 1.0)
+    return out
+
+
+def smooth_process(
+    rng: np.random.Generator, progress_m: FloatArray, sigma: float, length_m: float, dims: int
+) -> FloatArray:
+    """(N, dims) stationary second-order Gauss-Markov noise of std `sigma` indexed by `progress_m`.
+
+    White noise on a grid of `GT_GRID_M` steps in u goes through two first-order stages
+    x_k = a·x_{k-1} + e_k (a = exp(-step / `length_m`)); the cascade's stationary variance for unit
+    e is (1 + a²) / (1 - a²)³, which scales it to `sigma`. A burn-in of 10 ℓ before u = 0 starts it in
+    the stationary distribution. Values at the frames are interpolated linearly on the grid, so
+    frames with equal u get exactly equal values.
+    """
+    a = float(np.exp(-GT_GRID_M / length_m))
+    burn = int(np.ceil(10.0 * length_m / GT_GRID_M))
+    count = int(np.ceil(float(progress_m[-1]) / GT_GRID_M)) + 2 if len(progress_m) else 2
+    white = rng.normal(0.0, 1.0, (burn + count, dims))
+    once = lfilter([1.0], [1.0, -a], white, axis=0)
+    twice = lfilter([1.0], [1.0, -a], once, axis=0)[burn:]
+    twice *= sigma / np.sqrt((1.0 + a * a) / (1.0 - a * a) ** 3)
+    grid = np.arange(count) * GT_GRID_M
+    out: FloatArray = np.stack([np.interp(progress_m, grid, twice[:, d]) for d in range(dims)], axis=1)
+    return out
+
+
+def lidar_groundtruth(
+    T_WC_true: FloatArray, progress_m: FloatArray, rate_hz: float, rng: np.random.Generator
+) -> FloatArray:
+    """(N, 4, 4) true camera poses with lidar scan-matching errors (world-frame, see module docstring).
+
+    `T_WC_true` (N, 4, 4) true camera poses in W_L; `progress_m` (N,) the lidar's progress u at each
+    frame (`lidar_progress`); `rate_hz` the frame rate. Position errors are added in W_L, rotation
+    errors pre-multiply the orientation (about the camera's position).
+    """
     n = len(T_WC_true)
-    tau = 5.0 * rate_hz  # 5 s correlation time
-    dxy = rng.normal(0.0, 0.02, (n, 2)) + gauss_markov(rng, n, 0.03, tau, 2)
-    dz = rng.normal(0.0, 0.005, n)
-    dyaw = np.radians(rng.normal(0.0, 0.1, n) + gauss_markov(rng, n, 0.2, tau, 1)[:, 0])
-    droll, dpitch = np.radians(rng.normal(0.0, 0.05, (2, n)))
+    activity = progress_activity(progress_m, rate_hz)
+    jitter = GT_JITTER_STILL_M + (GT_JITTER_MOVING_M - GT_JITTER_STILL_M) * activity
+    smooth = smooth_process(rng, progress_m, 1.0, GT_CORRELATION_M, 6)
+    white = rng.normal(0.0, 1.0, (n, 4))
+    dxy = GT_SIGMA_XY_M * smooth[:, :2] + jitter[:, None] * white[:, :2]
+    dz = GT_SIGMA_Z_M * smooth[:, 2] + jitter * white[:, 2]
+    dyaw = np.radians(GT_SIGMA_YAW_DEG * smooth[:, 3] + GT_JITTER_DEG * activity * white[:, 3])
+    droll, dpitch = np.radians(GT_SIGMA_TILT_DEG * smooth[:, 4:6].T)
     R_err = small_rotations(droll, dpitch, dyaw)
     out = T_WC_true.copy()
     out[:, :3, :3] = R_err @ T_WC_true[:, :3, :3]
