@@ -15,7 +15,14 @@
   hundred metres (B2_F1 includes a test at dusk, when its glass-roofed floor loses localizations).
 
 Splits: the mapping session (the longest lidar session unless the paper names one) is `train`, so
-participants can build a gravity-aligned map frame G from its public ground truth. Of the other
+participants can build a gravity-aligned map frame G from its public ground truth. A location needs
+two lidar sessions for that: G is the mapping session's W_L (so it must have ground truth) and a
+place-recognition pair needs a test session with ground truth. joycity_F8 has one lidar session
+(Table I: 2 sessions, 1 with lidar), so it has no mapping session: its lidar session stays a scored
+test session of the odometry and mapping tracks (the paper evaluates SLAM on it, Table II) rather
+than becoming a mapping session no track could use, and the place-recognition track skips the
+location. (DESIGN §3.2's "each location has one mapping session" holds for every location with at
+least two lidar sessions.) Of the other
 lidar sessions a quarter (rounded down) are `train`, the rest `test`; sessions without lidar are
 `train` without ground truth. The earliest test session of each location may show its ground truth
 in plots.
