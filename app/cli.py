@@ -8,16 +8,27 @@ Bad input raises a `UserError` (or a `ScoringError`), which becomes one `error:`
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from app.commands import COMMAND_MODULES
 from app.core.errors import EXIT_BAD_INPUT, UserError
 from app.scoring.errors import ScoringError
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with DESIGN §9's error contract: one `error:` line naming the command, exit 2.
+
+    Sub-command parsers are built with the same class (argparse's default for `add_subparsers`)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_BAD_INPUT, f"error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="drivebench",
         description="Segway DRIVE benchmark: local evaluation, dataset tools and the leaderboard service.",
     )
@@ -37,6 +48,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # The reader went away (`drivebench evaluate ... | head`): not an error of ours. Point stdout
+        # at /dev/null so the interpreter's final flush does not raise again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     return code
 
 
