@@ -34,6 +34,13 @@ class LeaderboardEntry(BaseModel):
     verified: bool
     created_at: datetime
     error: str | None = None
+    # Where the numbers come from (DESIGN §6): the versions of the results this entry is ranked on,
+    # whether they are the benchmark's current ones, and whether a re-score is pending or running.
+    status: str = "scored"
+    gt_version: int | None = None
+    scorer_version: str | None = None
+    current_versions: bool = True
+    rescoring: bool = False
 
 
 class LeaderboardRead(BaseModel):

@@ -2,8 +2,15 @@
 in its direction (entries without a value last), ties to the earlier submission (then lower id).
 
 Columns are the flat aggregate metrics written by `app.submissions.scoring`; each says whether
-lower or higher is better. Only results for the benchmark's current ground-truth version and the
-running scorer version are ranked (older versions are history, see the submission's page).
+lower or higher is better.
+
+Versions (DESIGN §6: re-scoring keeps history, pages show where a number comes from): each entry is
+ranked on its results for the benchmark's current ground-truth version and the running scorer
+version when they exist, otherwise on its most recent results. So a re-score (`drivebench rescore`,
+which puts entries back in `queued`) never blanks the board: an entry keeps its last numbers until
+the new ones land. Every entry says which `gt_version` / `scorer_version` its numbers are for and
+whether they are the current ones (`current_versions`); `rescoring` says a new run is pending. The
+tie-breaker is the submission's upload time, which a re-score does not change.
 """
 
 from __future__ import annotations
@@ -18,7 +25,7 @@ from app.benchmarks import service as benchmarks
 from app.benchmarks.repository import BenchmarkRepository
 from app.benchmarks.schema import RANK_METRICS, TrackKind
 from app.leaderboard.repository import LeaderboardRepository
-from app.models import User, utcnow
+from app.models import ACTIVE_STATUSES, User, utcnow
 from app.scoring import SCORER_VERSION
 from app.submissions.service import get_track
 
@@ -98,6 +105,28 @@ def leaderboard(
     include_mine: bool = False,
     now: datetime | None = None,
 ) -> dict[str, Any]:
+    """The ranked board of a track (module docstring): track facts, columns and entries."""
+    return _leaderboard(
+        db, track_name, viewer=viewer, setting=setting, include_mine=include_mine, now=now
+    ).board
+
+
+@dataclass(frozen=True)
+class _Board:
+    board: dict[str, Any]
+    # submission id -> (ground-truth version id, scorer version) of the results it is ranked on
+    versions: dict[int, tuple[int, str]]
+
+
+def _leaderboard(
+    db: Session,
+    track_name: str,
+    *,
+    viewer: User | None,
+    setting: str | None,
+    include_mine: bool,
+    now: datetime | None,
+) -> _Board:
     now = now or utcnow()
     track = get_track(db, track_name)
     spec = benchmarks.track_spec(track)
@@ -120,8 +149,9 @@ def leaderboard(
         rows,
         key=lambda r: sort_key(r[1].complete, r[1].rank_value, higher, r[0].created_at, r[0].id),
     )
+    active = {s.value for s in ACTIVE_STATUSES}
     entries = []
-    for rank, (submission, aggregate, method, owner) in enumerate(ordered, start=1):
+    for rank, (submission, aggregate, gt_version, method, owner) in enumerate(ordered, start=1):
         show_owner = not submission.anonymous or (
             viewer is not None and (viewer.is_admin or viewer.id == owner.id)
         )
@@ -144,9 +174,16 @@ def leaderboard(
                 "is_baseline": submission.is_baseline,
                 "verified": submission.verified,
                 "created_at": submission.created_at,
+                "status": submission.status,
+                "gt_version": gt_version.number,
+                "scorer_version": aggregate.scorer_version,
+                "current_versions": version is not None
+                and aggregate.gt_version_id == version.id
+                and aggregate.scorer_version == SCORER_VERSION,
+                "rescoring": submission.status in active,
             }
         )
-    return {
+    board = {
         "track": track.name,
         "kind": kind.value,
         "title": track.title,
@@ -160,6 +197,8 @@ def leaderboard(
         ],
         "entries": entries,
     }
+    versions = {r[0].id: (r[1].gt_version_id, r[1].scorer_version) for r in rows}
+    return _Board(board=board, versions=versions)
 
 
 def _get(metrics: dict[str, Any], *path: str) -> Any:
@@ -214,21 +253,15 @@ def session_leaderboard(
     scorer could not score last."""
     from app.submissions.exceptions import TrackNotFound
 
-    board = leaderboard(db, track_name, viewer=viewer, now=now)
+    ranked = _leaderboard(db, track_name, viewer=viewer, setting=None, include_mine=False, now=now)
+    board = ranked.board
     track = get_track(db, track_name)
     kind = TrackKind(track.kind)
     entries = BenchmarkRepository(db).track_entries(track.id)
     session = next((e.session for e in entries if e.session.name == session_name), None)
     if session is None:
         raise TrackNotFound(f"track {track_name!r} does not score a session {session_name!r}")
-    version = BenchmarkRepository(db).current_gt_version(track.benchmark_id)
-    results = (
-        LeaderboardRepository(db).session_results(
-            [e["submission_id"] for e in board["entries"]], session.id, version.id, SCORER_VERSION
-        )
-        if version is not None
-        else {}
-    )
+    results = LeaderboardRepository(db).session_results(ranked.versions, session.id)
     columns = SESSION_COLUMNS[kind]
     rank_key = SESSION_RANK_BY.get(kind, benchmarks.track_spec(track).rank_by)
     higher = next(c.higher_is_better for c, _ in columns if c.key == rank_key)

@@ -13,6 +13,7 @@ from sqlalchemy.orm import Session
 from app.benchmarks.naming import session_to_filename
 from app.leaderboard.service import leaderboard, sort_key
 from app.models import Submission
+from app.scoring import SCORER_VERSION
 from app.submissions.scoring import score_submission
 from tests.service_helpers import (
     TEST_SESSIONS,
@@ -115,7 +116,9 @@ def test_mapping_ranks_by_mean_ate_and_place_recognition_by_pooled_ntp_per_metre
     assert board["entries"][0]["metrics"]["n_p"] == 40 and board["entries"][1]["metrics"]["n_p"] == 10
 
 
-def test_only_published_visible_unexpired_current_results_are_ranked(tiny: Session, tmp_path: Path) -> None:
+def test_only_published_visible_unexpired_entries_are_ranked_on_their_latest_results(
+    tiny: Session, tmp_path: Path
+) -> None:
     db = tiny
     user = make_user(db)
     shown = _scored(db, user, trajectory_archive(), "shown")
@@ -132,4 +135,9 @@ def test_only_published_visible_unexpired_current_results_are_ranked(tiny: Sessi
     assert [e["submission_id"] for e in mine["entries"]] == [shown, private]
     load_tiny(db, tmp_path / "bench2", gt_phase=0.01)  # new ground truth: nothing current yet
     board = leaderboard(db, "odometry")
-    assert (board["gt_version"], board["entries"]) == (2, [])
+    assert board["gt_version"] == 2
+    # Still ranked, on the version-1 numbers, and the entry says so.
+    assert [
+        (e["submission_id"], e["gt_version"], e["scorer_version"], e["current_versions"], e["rescoring"])
+        for e in board["entries"]
+    ] == [(shown, 1, SCORER_VERSION, False, False)]
