@@ -113,7 +113,8 @@ def register(subparsers: Any) -> None:
         type=Path,
         metavar="FILE",
         help="the session's image timestamps (e.g. image_timestamps.txt), subsampled to 1 Hz for "
-        "absolute recall (default: a 1 Hz grid over the reference's time span)",
+        "absolute recall (default: REF's own stamps subsampled to 1 Hz; for the ground truth these "
+        "are the image times)",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object (DESIGN.md §9)")
     parser.set_defaults(handler=run_placerec)

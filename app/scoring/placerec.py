@@ -395,8 +395,9 @@ def evaluate_place_recognition(
 ) -> PlaceRecResult:
     """The metrics of DESIGN.md §4.8 for localizations `T_GC(t_k)` against `reference` `T_WC(t)`.
 
-    `query_t_ns` are the session's 1 Hz query frame times for absolute recall (default: a 1 Hz
-    grid from the reference's first stamp); recall is computed only when
+    `query_t_ns` are the session's 1 Hz query frame times for absolute recall (default:
+    `select_query_frames(reference.t_ns)`, the reference's own samples subsampled to 1 Hz, which
+    for the ground truth are image times); recall is computed only when
     `reference_is_ground_truth`. Raises PlaceRecognitionError for unusable input.
     """
     _check_trajectory(reference, "reference")

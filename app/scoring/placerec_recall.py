@@ -196,12 +196,15 @@ def absolute_recall(
     """Recall of the query frames; poses may be camera or pseudo-camera (errors are the same).
 
     `ref_t` the ground truth's stamps, `loc_*` the localizations (n,), `at` the ground truth at
-    the localization times. Raises PlaceRecognitionError when no query time lies in the reference's
-    range.
+    the localization times. `query_t_ns` default: `select_query_frames(ref_t)`, the ground truth's
+    own samples subsampled to 1 Hz (its stamps are the session's image times). Raises
+    PlaceRecognitionError when no query time lies in the reference's range.
     """
     thresholds = tuple((float(m), float(d)) for m, d in options.recall_thresholds)
     if query_t_ns is None:
-        queries = default_query_times(int(ref_t[0]), int(ref_t[-1]))
+        # The reference's own samples, subsampled to 1 Hz: for the ground truth these are image
+        # times, so localizations of image frames answer them whatever the phase of the 1 Hz grid.
+        queries = select_query_frames(ref_t)
     else:
         queries = np.asarray(query_t_ns, dtype=np.int64)
         n_given = queries.shape[0]

@@ -237,3 +237,44 @@ def test_minimum_consensus_on_both_sides_of_the_threshold(
 def test_minimum_consensus_must_be_a_positive_integer(bad: object) -> None:
     with pytest.raises(PlaceRecognitionError, match="recall_min_inliers"):
         PlaceRecOptions(recall_min_inliers=bad)  # type: ignore[arg-type]
+
+
+def _loop_at(t_s: np.ndarray) -> Trajectory:
+    """The 15 m loop of `loop_reference` sampled at the given times (s after T0)."""
+    heading = t_s / 15.0 + math.pi / 2
+    xyz = np.column_stack([15 * np.cos(t_s / 15.0), 15 * np.sin(t_s / 15.0), np.full_like(t_s, 0.4)])
+    R_WC = rot_z(heading) @ R_C_CP.T
+    t_ns = T0 + np.round(t_s * S).astype(np.int64)
+    return Trajectory.create(t_ns, xyz, Rotation.from_matrix(R_WC).as_quat())
+
+
+@pytest.mark.parametrize(
+    ("case", "old_grid_percent"),
+    [
+        # 7.5 Hz images: every other 1 Hz grid time falls between two frames, 67 ms from both
+        ("7.5 Hz", 100.0 * 11 / 21),
+        # 10 Hz images with three frames dropped around seconds 5 ... 9: those grid times are
+        # 0.2 s from the nearest frame
+        ("dropped frames", 100.0 * 15 / 20),
+    ],
+)
+def test_default_query_frames_are_the_references_own_samples(case: str, old_grid_percent: float) -> None:
+    if case == "7.5 Hz":
+        t_s = np.arange(151) * (2.0 / 15.0)  # 0 ... 20 s
+    else:
+        k = np.arange(200)
+        drop = np.isin(k, [10 * j + d for j in range(5, 10) for d in (-1, 0, 1)])
+        t_s = k[~drop] * 0.1
+    ref = _loop_at(t_s)
+    frames = select_query_frames(ref.t_ns)
+    # A perfect method localizing exactly the 1 Hz query frames of the session's images.
+    loc = localize(ref, frames, T_GW_true(), np.random.default_rng(5), np.zeros((frames.size, 3)))
+    r = evaluate_place_recognition(ref, loc)
+    assert r.recall is not None
+    assert r.recall.queries == frames.size and r.recall.answered == frames.size
+    assert r.recall.percent == (100.0, 100.0, 100.0)
+    # The former default, a 1 Hz grid from the first stamp, misses frames out of phase with it.
+    grid = default_query_times(int(ref.t_ns[0]), int(ref.t_ns[-1]))
+    old = evaluate_place_recognition(ref, loc, query_t_ns=grid)
+    assert old.recall is not None
+    assert old.recall.percent == pytest.approx((old_grid_percent,) * 3, abs=1e-12)
