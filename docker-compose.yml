@@ -83,8 +83,9 @@ services:
     # Scalable: no container name, no published port (`docker compose up --scale worker=N`).
     <<: *app
     command: ["drivebench", "worker", "--concurrency", "2"]
-    # Celery's warm shutdown lets a running task finish (hard time limit = 2/3 of LEASE_S).
-    stop_grace_period: 60s
+    # Celery's warm shutdown lets a running task finish: the grace period exceeds the task's hard
+    # time limit (2/3 of LEASE_S = 600 s by default), so a stop never kills a task mid-way.
+    stop_grace_period: 660s
     depends_on:
       migrate:
         condition: service_completed_successfully

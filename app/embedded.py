@@ -450,7 +450,11 @@ def first_start(
             from app.accounts.service import create_token, create_user
 
             admin = create_user(db, ADMIN_NAME, ADMIN_EMAIL, password, admin=True)
-            token = create_token(db, admin, "drivebench-serve", lifetime_days=None).plaintext
+            # Expires like any token (DESIGN §6); `drivebench token create admin` makes a new one.
+            from app.core.settings import Settings
+
+            lifetime_days = Settings().token_lifetime_days  # TOKEN_LIFETIME_DAYS, as for any token
+            token = create_token(db, admin, "drivebench-serve", lifetime_days=lifetime_days).plaintext
         state.mark("admin_created")
         credentials = {"user": ADMIN_NAME, "password": password, "token": token}
     return credentials

@@ -116,3 +116,20 @@ def test_api_publishes_its_port_and_servers_keep_data_in_named_volumes(compose: 
     assert services["api"]["ports"] == ["${API_PORT:-8000}:8000"]
     assert services["postgres"]["volumes"] == ["pgdata:/var/lib/postgresql/data"]
     assert set(compose["volumes"]) == {"pgdata", "redisdata"}
+
+
+def test_a_worker_stop_waits_longer_than_the_task_hard_time_limit(
+    services: dict[str, dict[str, Any]],
+) -> None:
+    # Celery's warm shutdown lets the running task finish; a grace period shorter than the hard
+    # time limit would kill it and leave the submission to wait for its lease to expire.
+    from app.core.settings import Settings
+    from worker.celery_app import time_limits_s
+
+    environment = services["worker"].get("environment", {})
+    lease_s = (
+        float(environment.get("LEASE_S", Settings().lease_s)) if isinstance(environment, dict) else 900.0
+    )
+    _, hard_s, _ = time_limits_s(Settings(lease_s=lease_s))
+    grace = str(services["worker"]["stop_grace_period"])
+    assert grace.endswith("s") and float(grace[:-1]) > hard_s

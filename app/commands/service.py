@@ -57,7 +57,11 @@ def run_token_create(args: argparse.Namespace) -> int:
     try:
         with database.session() as db:
             user = get_user_by_name(db, args.name)
-            days = None if args.never_expires else (args.days or settings.token_lifetime_days)
+            days = (
+                None
+                if args.never_expires
+                else (args.days if args.days is not None else settings.token_lifetime_days)
+            )
             created = create_token(db, user, args.token_name, lifetime_days=days)
             expires = created.token.expires_at
     finally:
@@ -124,6 +128,16 @@ def add_dataset_load(sub: Any) -> None:
     parser.set_defaults(handler=run_dataset_load)
 
 
+def _positive_days(text: str) -> int:
+    try:
+        days = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of days, got {text!r}") from None
+    if not 1 <= days <= 36_500:
+        raise argparse.ArgumentTypeError(f"a token lives 1 to 36500 days, not {days}")
+    return days
+
+
 def _usage(message: str) -> Exception:
     from app.core.errors import UserError
 
@@ -152,7 +166,7 @@ def register(subparsers: Any) -> None:
     token_create.add_argument("name", metavar="NAME", help="the user")
     token_create.add_argument("--token-name", default="cli", help="label of the token (default: cli)")
     token_create.add_argument(
-        "--days", type=int, default=None, help="lifetime (default: TOKEN_LIFETIME_DAYS)"
+        "--days", type=_positive_days, default=None, help="lifetime in days (default: TOKEN_LIFETIME_DAYS)"
     )
     token_create.add_argument("--never-expires", action="store_true")
     token_create.set_defaults(handler=run_token_create)

@@ -10,9 +10,10 @@ from sqlalchemy.orm import Session
 
 from app.accounts.dependencies import AdminUser, CurrentUser, OptionalUser
 from app.core.deps import EntityId, SessionDep, SettingsDep, TasksDep
+from app.core.errors import Forbidden
 from app.models import Submission, User, utcnow
 from app.submissions import service
-from app.submissions.exceptions import InvalidSubmission, SubmissionNotFound
+from app.submissions.exceptions import SubmissionNotFound
 from app.submissions.quota import QuotaStatus
 from app.submissions.repository import MethodRepository, SubmissionRepository
 from app.submissions.schemas import (
@@ -125,7 +126,7 @@ def create_submission(
     """Upload results (zip of `<session>.txt`, or one file for a one-session track). The row and the
     file are committed before the scoring task is sent; poll `url` for the status."""
     if baseline and not user.is_admin:
-        raise InvalidSubmission("only admins can mark a submission as a baseline")
+        raise Forbidden("only admins can mark a submission as a baseline", code="admin_required")
     form = SubmissionCreate(
         track=track,
         method_name=method_name,

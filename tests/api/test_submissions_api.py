@@ -387,3 +387,13 @@ def test_parallel_http_uploads_cannot_exceed_the_daily_limit(api_settings: Any, 
         thread.join(timeout=120)
     assert sorted(codes) == [202, 202, 429, 429, 429, 429]
     assert _count_submissions(db) == 2
+
+
+def test_only_an_admin_may_mark_an_upload_as_a_baseline(client: Any, setup: Any) -> None:
+    _, alice, _ = setup
+    response = upload(client, alice, trajectory_archive(), baseline="true")
+    assert response.status_code == 403
+    assert response.json() == {
+        "error": "admin_required",
+        "detail": "only admins can mark a submission as a baseline",
+    }

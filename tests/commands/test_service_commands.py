@@ -94,3 +94,63 @@ def test_rescore_after_a_ground_truth_change_sends_one_task_per_entry(
     assert main(["rescore", "--track", "odometry"]) == 0
     assert capsys.readouterr().out.strip() == "queued 1 submission(s) for re-scoring; 1 task(s) sent"
     assert queued_tasks(broker) == [("scoring.score_submission", [sub_id])]
+
+
+@pytest.mark.parametrize("days", ["0", "-1", "ten", "99999"])
+def test_token_create_refuses_a_lifetime_outside_1_to_36500_days(
+    env: str, days: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        main(["token", "create", "root", "--days", days])
+    assert exit_info.value.code == 2
+    assert "argument --days" in capsys.readouterr().err
+
+
+def test_rescore_all_and_force_never_requeue_a_rejected_upload_nor_charge_the_quota(
+    env: str, tmp_path: Path, capsys: pytest.CaptureFixture[str], broker: object
+) -> None:
+    from app.benchmarks.naming import session_to_filename
+    from app.core.db import Database
+    from app.models import Submission
+    from app.submissions.scoring import score_submission
+    from app.submissions.service import quota_for
+    from tests.service_helpers import (
+        TEST_SESSIONS,
+        estimate_text,
+        make_user,
+        queued_tasks,
+        submit,
+        trajectory_archive,
+        zip_archive,
+    )
+
+    assert main(["db", "upgrade"]) == 0
+    assert main(["dataset", "load", str(write_tiny_benchmark(tmp_path / "v1"))]) == 0
+    bad = zip_archive(
+        {
+            session_to_filename(TEST_SESSIONS[0]): estimate_text(1),
+            session_to_filename(TEST_SESSIONS[1]): "garbage\n",
+        }
+    )
+    database = Database(env)
+    with database.session() as db:
+        user = make_user(db)
+        good_id = submit(db, user, trajectory_archive(), method="good").id
+        bad_id = submit(db, user, bad, method="bad").id
+    with database.session() as db:
+        assert score_submission(db, good_id, worker_id="w").action == "scored"
+        assert score_submission(db, bad_id, worker_id="w").action == "rejected"
+    capsys.readouterr()
+    for _ in range(2):
+        assert main(["rescore", "--all"]) == 0
+        assert capsys.readouterr().out.strip() == "queued 0 submission(s) for re-scoring; 0 task(s) sent"
+    assert main(["rescore", "--track", "odometry", "--force"]) == 0
+    assert capsys.readouterr().out.strip() == "queued 1 submission(s) for re-scoring; 1 task(s) sent"
+    assert queued_tasks(broker) == [("scoring.score_submission", [good_id])]
+    with database.session() as db:
+        statuses = {row.id: row.status for row in db.execute(select(Submission.id, Submission.status))}
+        assert statuses == {good_id: "queued", bad_id: "rejected"}
+        quota = quota_for(db, db.merge(user), "odometry")
+        # Two uploads: one counts against the normal quota, one against the rejected quota.
+        assert (quota.remaining_day, quota.remaining_rejected_day) == (49, 19)
+    database.dispose()
