@@ -127,9 +127,12 @@ def test_a_worker_stop_waits_longer_than_the_task_hard_time_limit(
     from worker.celery_app import time_limits_s
 
     environment = services["worker"].get("environment", {})
-    lease_s = (
-        float(environment.get("LEASE_S", Settings().lease_s)) if isinstance(environment, dict) else 900.0
-    )
+    lease_s = Settings().lease_s
+    if isinstance(environment, dict) and "LEASE_S" in environment:
+        # compose interpolation: "${LEASE_S:-900}" -> its default
+        match = re.fullmatch(r"\$\{LEASE_S:-([0-9.]+)\}|([0-9.]+)", str(environment["LEASE_S"]))
+        assert match, environment["LEASE_S"]
+        lease_s = float(match.group(1) or match.group(2))
     _, hard_s, _ = time_limits_s(Settings(lease_s=lease_s))
     grace = str(services["worker"]["stop_grace_period"])
     assert grace.endswith("s") and float(grace[:-1]) > hard_s
