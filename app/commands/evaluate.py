@@ -21,6 +21,9 @@ from typing import TYPE_CHECKING, Any, TextIO, TypeVar
 
 from app.core.errors import UserError
 
+# stdlib-only module (no numpy): the option bounds are shared with EvaluationOptions
+from app.scoring.options import MAX_DRIFT_LENGTH_M, MAX_MAX_DIFF_S, MAX_OFFSET_S, MAX_RPE_DELTA
+
 if TYPE_CHECKING:
     from app.scoring.evaluation import TrajectoryEvaluation
     from app.scoring.options import EvaluationOptions
@@ -49,8 +52,10 @@ def _drift_lengths(text: str) -> tuple[float, ...]:
         raise argparse.ArgumentTypeError(
             f"expected comma-separated metres like 10,20,50, got {text!r}"
         ) from None
-    if not values or any(not (math.isfinite(v) and v > 0) for v in values):
-        raise argparse.ArgumentTypeError(f"lengths must be positive numbers, got {text!r}")
+    if not values or any(not (0 < v <= MAX_DRIFT_LENGTH_M) for v in values):  # False for NaN
+        raise argparse.ArgumentTypeError(
+            f"lengths must be positive numbers up to {MAX_DRIFT_LENGTH_M:g} m, got {text!r}"
+        )
     return values
 
 
@@ -61,6 +66,28 @@ def _finite_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _offset(text: str) -> float:
+    value = _finite_float(text)
+    if abs(value) > MAX_OFFSET_S:
+        raise argparse.ArgumentTypeError(f"must be within ±{MAX_OFFSET_S:g} s, got {text!r}")
+    return value
+
+
+def _max_diff(text: str) -> float:
+    value = _finite_float(text)
+    if not (0.0 <= value <= MAX_MAX_DIFF_S):
+        raise argparse.ArgumentTypeError(f"must be in [0, {MAX_MAX_DIFF_S:g}] s, got {text!r}")
+    return value
+
+
+def _rpe_delta(text: str) -> float:
+    """(0, 1e7] here; whole frames and >= 1 ns are checked with the unit (EvaluationOptions)."""
+    value = _finite_float(text)
+    if not (0.0 < value <= MAX_RPE_DELTA):
+        raise argparse.ArgumentTypeError(f"must be in (0, {MAX_RPE_DELTA:g}], got {text!r}")
     return value
 
 
@@ -80,13 +107,9 @@ def _add_scoring_options(parser: argparse.ArgumentParser) -> None:
         default="one-to-one",
         help="time association: one-to-one greedy by |dt| (default) or evo's nearest",
     )
-    group.add_argument(
-        "--max-diff", type=_finite_float, default=0.02, metavar="S", help="max |dt| in s (0.02)"
-    )
-    group.add_argument(
-        "--offset", type=_finite_float, default=0.0, metavar="S", help="added to estimate times (s)"
-    )
-    group.add_argument("--rpe-delta", type=_finite_float, default=2.0, metavar="X", help="RPE separation (2)")
+    group.add_argument("--max-diff", type=_max_diff, default=0.02, metavar="S", help="max |dt| in s (0.02)")
+    group.add_argument("--offset", type=_offset, default=0.0, metavar="S", help="added to estimate times (s)")
+    group.add_argument("--rpe-delta", type=_rpe_delta, default=2.0, metavar="X", help="RPE separation (2)")
     group.add_argument("--rpe-unit", choices=("s", "m", "f"), default="s", help="unit of --rpe-delta (s)")
     group.add_argument(
         "--rpe-pairs", choices=("all", "consecutive"), default="all", help="RPE pairing (default all)"

@@ -10,6 +10,15 @@ The result is a similarity `S = (s, R, t)` applied as `p' = s R p + t`, `R' = R 
             `Σ b·R(θ)a` over centred xy positions, `θ = atan2(H_xy − H_yx, H_xx + H_yy)` with
             `H = Σ a bᵀ` the 2x2 cross-covariance; translation from the centroids (x, y and z).
 - `origin`: the first matched poses made to coincide, `T = T_ref,0 T_est,0⁻¹` (evo's `align_origin`).
+
+Two checks turn fits that would give meaningless numbers into `AlignmentError`s:
+
+- se3 / sim3 on nearly collinear positions: rotation about the line is fixed only by the noise
+  across it (a 20 m corridor with 5 cm noise fits a ~20° spurious roll), so the second singular
+  value of the centred positions must reach `NEAR_COLLINEAR_RATIO` of the first.
+- posyaw on frames that are not both gravity-aligned (e.g. a VO estimate in its first camera frame,
+  z forward): a rotation about z cannot undo a tilt, so the median angle between the reference's and
+  the aligned estimate's body z axes must stay below `POSYAW_MAX_TILT_DEG`.
 """
 
 from __future__ import annotations
@@ -23,8 +32,22 @@ from app.scoring.geometry import cm_quat_multiply, matrix_from_quat, quat_from_m
 from app.scoring.options import Alignment
 from app.scoring.trajectory import FloatArray
 
-COLLINEAR_TOLERANCE = 1e-10
-"""Second singular value of the centred positions below this fraction of the first: collinear."""
+NEAR_COLLINEAR_RATIO = 0.01
+"""se3 / sim3: second singular value of the centred positions below this fraction of the first (the
+ratio of the standard deviations across and along the main direction) is nearly collinear. A 20 m
+straight corridor (std 5.8 m along) with 5 cm noise has a ratio of 0.9 %; a loop with 1 m between
+its legs, 8 %."""
+
+POSYAW_MAX_TILT_DEG = 30.0
+"""posyaw: median angle (deg) between R_ref,i e_z and R R_est,i e_z above this means the two worlds
+are not both gravity-aligned. Roll / pitch errors and drift of a real estimate stay far below it;
+an estimate expressed in a camera frame (z forward) is tilted by ~90°."""
+
+
+def _readonly(*arrays: FloatArray) -> None:
+    """Results are immutable values: their arrays are made read-only (a flag, not a copy)."""
+    for array in arrays:
+        array.setflags(write=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,6 +58,12 @@ class AlignmentResult:
     scale: float
     rotation: FloatArray
     translation: FloatArray
+    z_tilt_median_deg: float | None = None
+    """Median angle (deg) between the reference's and the aligned estimate's body z axes over the
+    matched poses; None when orientations were not given (or for `none`)."""
+
+    def __post_init__(self) -> None:
+        _readonly(self.rotation, self.translation)
 
     @property
     def quat_xyzw(self) -> FloatArray:
@@ -62,6 +91,7 @@ class AlignmentResult:
             "scale": float(self.scale),
             "rotation": self.rotation.tolist(),
             "translation": self.translation.tolist(),
+            "z_tilt_median_deg": self.z_tilt_median_deg,
         }
 
 
@@ -78,8 +108,30 @@ def _check_spread(points: FloatArray, name: str, method: Alignment, planar: bool
     where = "in x-y" if planar else "in space"
     if not (sv[0] > 0.0):
         raise AlignmentError(f"{method.value} alignment undefined: {name} positions have zero spread {where}")
-    if not planar and sv[1] <= COLLINEAR_TOLERANCE * sv[0]:
-        raise AlignmentError(f"{method.value} alignment undefined: {name} positions are collinear")
+    if not planar and sv[1] < NEAR_COLLINEAR_RATIO * sv[0]:
+        raise AlignmentError(
+            f"{method.value} alignment undefined: {name} positions are (nearly) collinear, spread "
+            f"across the main direction {sv[1] / sv[0]:.2%} of the spread along it "
+            f"(needs >= {NEAR_COLLINEAR_RATIO:.0%}): the rotation about that line would be fitted "
+            "to noise; use --align posyaw for gravity-aligned frames"
+        )
+
+
+def _z_axes(quat_xyzw: FloatArray) -> FloatArray:
+    """(N, 4) unit quaternions (x, y, z, w) -> (3, N) third columns R e_z of their rotations."""
+    x, y, z, w = quat_xyzw.T
+    return np.stack((2.0 * (x * z + y * w), 2.0 * (y * z - x * w), 1.0 - 2.0 * (x * x + y * y)))
+
+
+def z_tilt_deg(rotation: FloatArray, ref_quat_xyzw: FloatArray, est_quat_xyzw: FloatArray) -> FloatArray:
+    """(N,) angle (deg) between R_ref,i e_z and R R_est,i e_z for (N, 4) matched orientations, as
+    atan2(|a × b|, a · b) (accurate for small and large angles)."""
+    a = _z_axes(ref_quat_xyzw)
+    b = rotation @ _z_axes(est_quat_xyzw)
+    cross = np.cross(a, b, axis=0)
+    sin = np.sqrt(np.einsum("ij,ij->j", cross, cross))
+    cos = np.einsum("ij,ij->j", a, b)
+    return np.degrees(np.arctan2(sin, cos))
 
 
 def umeyama(est: FloatArray, ref: FloatArray, with_scale: bool) -> tuple[FloatArray, FloatArray, float]:
@@ -129,7 +181,11 @@ def fit_alignment(
     ref_quat_xyzw: FloatArray | None = None,
     est_quat_xyzw: FloatArray | None = None,
 ) -> AlignmentResult:
-    """Fit the alignment of matched estimate poses onto reference poses (rows correspond)."""
+    """Fit the alignment of matched estimate poses onto reference poses (rows correspond).
+
+    Positions (N, 3) metres; orientations (N, 4) quaternions (x, y, z, w), all N matched poses (only
+    the first is used by `origin`; posyaw uses all of them to check that both worlds are
+    gravity-aligned, and skips that check when they are not given)."""
     method = Alignment(method)
     n = ref_positions.shape[0]
     if method is Alignment.NONE:
@@ -141,7 +197,7 @@ def fit_alignment(
         R_est = matrix_from_quat(est_quat_xyzw[0])
         R = R_ref @ R_est.T
         t = ref_positions[0] - R @ est_positions[0]
-        return AlignmentResult(method, 1.0, R, t)
+        return AlignmentResult(method, 1.0, R, t, _median_tilt(R, ref_quat_xyzw, est_quat_xyzw))
     if n < 3:
         raise AlignmentError(f"{method.value} alignment needs at least 3 matched poses, got {n}")
     # (3, N) from here: free when the caller passes transposed component-major arrays
@@ -151,10 +207,28 @@ def fit_alignment(
         _check_spread(est_cm, "estimate", method, planar=True)
         _check_spread(ref_cm, "reference", method, planar=True)
         R, t = posyaw(est_cm, ref_cm)
-        return AlignmentResult(method, 1.0, R, t)
+        tilt = _median_tilt(R, ref_quat_xyzw, est_quat_xyzw)
+        if tilt is not None and tilt > POSYAW_MAX_TILT_DEG:
+            raise AlignmentError(
+                "posyaw needs gravity-aligned frames: the estimate's z axis is tilted by a median "
+                f"{tilt:.1f}° from the reference's (limit {POSYAW_MAX_TILT_DEG:g}°); express the "
+                "estimate in a z-up world or use --align se3"
+            )
+        return AlignmentResult(method, 1.0, R, t, tilt)
     _check_spread(est_cm, "estimate", method)
     _check_spread(ref_cm, "reference", method)
     R, t, s = umeyama(est_cm, ref_cm, with_scale=method is Alignment.SIM3)
     if not (np.isfinite(s) and s > 0.0):
         raise AlignmentError(f"sim3 alignment undefined: scale {s!r}")
-    return AlignmentResult(method, s, R, t)
+    return AlignmentResult(method, s, R, t, _median_tilt(R, ref_quat_xyzw, est_quat_xyzw))
+
+
+def _median_tilt(
+    rotation: FloatArray, ref_quat_xyzw: FloatArray | None, est_quat_xyzw: FloatArray | None
+) -> float | None:
+    """Median of `z_tilt_deg` over the matched poses, None without (matching) orientations."""
+    if ref_quat_xyzw is None or est_quat_xyzw is None:
+        return None
+    if ref_quat_xyzw.shape != est_quat_xyzw.shape or ref_quat_xyzw.shape[0] == 0:
+        return None
+    return float(np.median(z_tilt_deg(rotation, ref_quat_xyzw, est_quat_xyzw)))

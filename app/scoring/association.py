@@ -27,6 +27,11 @@ from app.scoring.trajectory import IntArray
 
 IndexArray = NDArray[np.intp]
 
+MAX_OFFSET_NS = 10**15
+"""|offset| bound (1e6 s, as `EvaluationOptions`): stamps plus offset stay inside int64."""
+MAX_DIFF_NS = 10**12
+"""max_diff bound (1e3 s, as `EvaluationOptions`)."""
+
 _MAX_VECTOR_ROUNDS = 64
 """After this many mutual-nearest rounds the (few) remaining poses are matched by the plain pass."""
 
@@ -37,6 +42,11 @@ class Association:
 
     ref_index: IndexArray
     est_index: IndexArray
+
+    def __post_init__(self) -> None:
+        # results are immutable values: read-only flags, not copies
+        self.ref_index.setflags(write=False)
+        self.est_index.setflags(write=False)
 
     def __len__(self) -> int:
         return int(self.ref_index.shape[0])
@@ -56,8 +66,10 @@ def associate(
 ) -> Association:
     """Match by timestamps; both inputs strictly increasing int64 ns. Raises AssociationError if empty."""
     method = AssociationMethod(method)
-    if max_diff_ns < 0:
-        raise AssociationError(f"max_diff must be >= 0, got {max_diff_ns} ns")
+    if not (0 <= max_diff_ns <= MAX_DIFF_NS):
+        raise AssociationError(f"max_diff must be in [0, {MAX_DIFF_NS}] ns, got {max_diff_ns} ns")
+    if not (abs(offset_ns) <= MAX_OFFSET_NS):
+        raise AssociationError(f"offset must be within ±{MAX_OFFSET_NS} ns, got {offset_ns} ns")
     ref = np.asarray(ref_t_ns, dtype=np.int64)
     est = np.asarray(est_t_ns, dtype=np.int64) + np.int64(offset_ns)
     if method is AssociationMethod.NEAREST:

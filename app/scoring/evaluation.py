@@ -29,6 +29,7 @@ from app.scoring.metrics import (
     path_length_m,
     rpe,
     rpe_pairs,
+    separation_span,
 )
 from app.scoring.options import Alignment, EvaluationOptions, PairsFrom
 from app.scoring.trajectory import FloatArray, IntArray, Trajectory
@@ -46,6 +47,18 @@ class PoseSeries:
     ate_trans_m: FloatArray
     ate_rot_deg: FloatArray
     distance_m: FloatArray
+
+    def __post_init__(self) -> None:
+        # results are immutable values: read-only flags on the arrays (views stay views)
+        for array in (
+            self.t_ns,
+            self.ref_positions,
+            self.est_positions,
+            self.ate_trans_m,
+            self.ate_rot_deg,
+            self.distance_m,
+        ):
+            array.setflags(write=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,16 +119,15 @@ def evaluate_trajectory(
     est_q_raw = np.take(est.quat_xyzw.T, ei, axis=1)
     ref_t, est_t = ref.t_ns[ri], est.t_ns[ei]
 
-    alignment = fit_alignment(options.align, ref_p.T, est_p_raw.T, ref_q[:, :1].T, est_q_raw[:, :1].T)
+    # all matched orientations: posyaw checks with them that both worlds are gravity-aligned
+    alignment = fit_alignment(options.align, ref_p.T, est_p_raw.T, ref_q.T, est_q_raw.T)
     est_p, est_q = alignment.apply_cm(est_p_raw, est_q_raw)
     del est_p_raw, est_q_raw
 
     ate_t, ate_r = ate_errors(ref_p, ref_q, est_p, est_q)
 
-    if options.rpe_pairs_from is PairsFrom.REF:
-        i, j = rpe_pairs(ref_t, ref_p, options.rpe_delta, options.rpe_unit, options.rpe_pairs)
-    else:
-        i, j = rpe_pairs(est_t, est_p, options.rpe_delta, options.rpe_unit, options.rpe_pairs)
+    pairs_t, pairs_p = (ref_t, ref_p) if options.rpe_pairs_from is PairsFrom.REF else (est_t, est_p)
+    i, j = rpe_pairs(pairs_t, pairs_p, options.rpe_delta, options.rpe_unit, options.rpe_pairs)
     rpe_result = rpe(
         i,
         j,
@@ -126,6 +138,7 @@ def evaluate_trajectory(
         delta=options.rpe_delta,
         unit=options.rpe_unit,
         pairs=options.rpe_pairs,
+        span=separation_span(pairs_t, pairs_p, options.rpe_unit) if i.size == 0 else None,
     )
     distance = accumulated_distances(ref_p)
     drift_result = drift(options.drift_lengths_m, ref_p, ref_q, est_p, est_q, distance)

@@ -182,6 +182,12 @@ def _decimal_tokens_to_int_slow(tokens: list[str], digits: int, unit: str) -> In
     for i, token in enumerate(tokens):
         if not _PLAIN_DECIMAL.match(token) and not _is_finite_number(token):
             raise _Problem(f"timestamp {token!r} is not a finite decimal number", row=i)
+        if digits == 0 and ("e" in token or "E" in token):
+            # e.g. 1.537165e+18: an integer value, but its digits were rounded away when written
+            raise _Problem(
+                f"timestamp {token!r} is in exponent notation: integer {unit} must be written out in full",
+                row=i,
+            )
         if digits == 0 and "." in token.lstrip("+-").rstrip("0").rstrip("."):
             raise _Problem(f"timestamp {token!r} has a fraction: it looks like seconds, not {unit}", row=i)
         value = _decimal_token_to_int(token, digits)

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from app.scoring.errors import MetricError
 from app.scoring.geometry import cm_relative_angle_rad
-from app.scoring.options import RpePairs, RpeUnit
+from app.scoring.options import MAX_RPE_DELTA, RpePairs, RpeUnit
 from app.scoring.trajectory import FloatArray, IntArray
 
 IndexArray = NDArray[np.intp]
@@ -29,6 +29,12 @@ RPE_RELATIVE_TOLERANCE = 0.1
 
 DRIFT_STEP_FRAMES = 10
 """Drift segments start every this many matched frames (KITTI devkit `step_size`)."""
+
+
+def _readonly(*arrays: NDArray[np.generic]) -> None:
+    """Results are immutable values: their arrays are made read-only (a flag, not a copy)."""
+    for array in arrays:
+        array.setflags(write=False)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -166,6 +172,17 @@ def _chain(values: NDArray[np.float64] | IntArray, delta: float | int) -> IndexA
     return np.asarray(ids, dtype=np.intp)
 
 
+def _check_delta(delta: float, unit: RpeUnit) -> None:
+    """Δ must be representable: in (0, MAX_RPE_DELTA], whole frames, at least 1 ns (int64 ns times
+    would otherwise overflow or round Δ to 0)."""
+    if not (0.0 < delta <= MAX_RPE_DELTA):  # False for NaN
+        raise MetricError(f"RPE: Δ must be in (0, {MAX_RPE_DELTA:g}] {unit.value}, got {delta!r}")
+    if unit is RpeUnit.FRAMES and delta != int(delta):
+        raise MetricError(f"RPE: Δ must be a whole number of frames, got {delta!r}")
+    if unit is RpeUnit.SECONDS and round(delta * 1e9) < 1:
+        raise MetricError(f"RPE: Δ = {delta!r} s is below 1 ns, the resolution of timestamps")
+
+
 def rpe_pairs(
     t_ns: IntArray,
     positions: FloatArray,
@@ -176,6 +193,7 @@ def rpe_pairs(
     """Index pairs (i, j), i < j, into the matched poses, separations measured on the given
     times / positions (reference or estimate). Frames: j = i + Δ; s and m: see DESIGN.md §4.5."""
     unit, pairs = RpeUnit(unit), RpePairs(pairs)
+    _check_delta(delta, unit)
     n = t_ns.shape[0]  # positions: (3, N)
     empty = np.zeros(0, dtype=np.intp)
     if n < 2:
@@ -280,6 +298,9 @@ class RpeResult:
     trans: Stats
     rot_deg: Stats
 
+    def __post_init__(self) -> None:
+        _readonly(self.i, self.j, self.trans_errors, self.rot_errors_deg)
+
     def to_dict(self) -> dict[str, object]:
         return {
             "delta": float(self.delta),
@@ -300,16 +321,44 @@ def rpe(
     delta: float,
     unit: RpeUnit,
     pairs: RpePairs,
+    span: float | None = None,
 ) -> RpeResult:
+    """RPE over the pairs (i, j) of matched poses. `span`: the largest separation among the poses
+    in Δ's unit (time, path length or frames, on the trajectory the pairs were measured on); it
+    only makes the error message for "no pair" say whether Δ is too long or too short."""
     if i.size == 0:
-        raise MetricError(
-            f"RPE: no pose pair {delta:g} {unit.value} apart among the matched poses "
-            f"(pairing {pairs.value}); choose a smaller --rpe-delta"
-        )
+        raise MetricError(_no_pair_message(delta, unit, pairs, span))
     trans, rot = relative_errors(i, j, ref_positions, ref_quat, est_positions, est_quat)
     return RpeResult(
         delta, unit, pairs, i, j, trans, rot, Stats.of(trans, "RPE pairs"), Stats.of(rot, "RPE pairs")
     )
+
+
+def _no_pair_message(delta: float, unit: RpeUnit, pairs: RpePairs, span: float | None) -> str:
+    head = f"RPE: no pose pair {delta:g} {unit.value} apart among the matched poses (pairing {pairs.value})"
+    if span is None:
+        return f"{head}; choose another --rpe-delta"
+    if delta > span:
+        return f"{head}: they span only {span:g} {unit.value}; choose a smaller --rpe-delta"
+    tolerance = "" if unit is RpeUnit.FRAMES else f" within {RPE_RELATIVE_TOLERANCE:.0%}"
+    return (
+        f"{head}: Δ is shorter than the spacing of the poses (no separation{tolerance} of Δ); "
+        "choose a larger --rpe-delta"
+    )
+
+
+def separation_span(t_ns: IntArray, positions: FloatArray, unit: RpeUnit | str) -> float:
+    """Largest separation among (N,) times / (3, N) positions in the unit of Δ: s, m of path length
+    or frames (N − 1); 0 for fewer than two poses."""
+    unit = RpeUnit(unit)
+    n = t_ns.shape[0]
+    if n < 2:
+        return 0.0
+    if unit is RpeUnit.FRAMES:
+        return float(n - 1)
+    if unit is RpeUnit.METRES:
+        return path_length_m(positions)
+    return int(t_ns[-1] - t_ns[0]) / 1e9
 
 
 # ---------------------------------------------------------------------------------------------
@@ -348,6 +397,9 @@ class DriftResult:
     segment_start: IndexArray
     segment_t_err: FloatArray
     segment_r_err: FloatArray
+
+    def __post_init__(self) -> None:
+        _readonly(self.segment_length_m, self.segment_start, self.segment_t_err, self.segment_r_err)
 
     @property
     def t_err_pct(self) -> float | None:

@@ -8,7 +8,6 @@ alignment, RPE over Δ = 2 s on ground-truth separations, KITTI drift lengths). 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -56,6 +55,19 @@ class PairsFrom(StrEnum):
 
 DEFAULT_DRIFT_LENGTHS_M: tuple[float, ...] = (10.0, 20.0, 50.0, 100.0, 200.0)
 
+# Bounds on the option values. They are far beyond any meaningful setting and keep every quantity
+# well inside int64 nanoseconds (9.2e18 ns = 292 years), so no option can overflow the arithmetic.
+MAX_OFFSET_S = 1e6
+"""|offset_s| <= this (11.6 days)."""
+MAX_MAX_DIFF_S = 1e3
+"""0 <= max_diff_s <= this."""
+MAX_RPE_DELTA = 1e7
+"""0 < rpe_delta <= this, in its unit (s, m or frames)."""
+MIN_RPE_DELTA_S = 1e-9
+"""Δ in seconds is rounded to int ns: below 1 ns it would be 0."""
+MAX_DRIFT_LENGTH_M = 1e6
+"""Drift segment lengths are in (0, this] metres."""
+
 
 @dataclass(frozen=True)
 class EvaluationOptions:
@@ -90,19 +102,30 @@ class EvaluationOptions:
             except ValueError:
                 choices = ", ".join(member.value for member in enum)
                 raise ScoringError(f"option {name}: {value!r} is not one of {choices}") from None
-        if not (math.isfinite(self.max_diff_s) and self.max_diff_s >= 0.0):
-            raise ScoringError(f"option max_diff_s: must be a finite number >= 0, got {self.max_diff_s!r}")
-        if not math.isfinite(self.offset_s):
-            raise ScoringError(f"option offset_s: must be finite, got {self.offset_s!r}")
-        if not (math.isfinite(self.rpe_delta) and self.rpe_delta > 0.0):
-            raise ScoringError(f"option rpe_delta: must be a finite number > 0, got {self.rpe_delta!r}")
+        if not (0.0 <= self.max_diff_s <= MAX_MAX_DIFF_S):  # False for NaN
+            raise ScoringError(
+                f"option max_diff_s: must be in [0, {MAX_MAX_DIFF_S:g}] s, got {self.max_diff_s!r}"
+            )
+        if not (abs(self.offset_s) <= MAX_OFFSET_S):
+            raise ScoringError(f"option offset_s: must be within ±{MAX_OFFSET_S:g} s, got {self.offset_s!r}")
+        if not (0.0 < self.rpe_delta <= MAX_RPE_DELTA):
+            raise ScoringError(
+                f"option rpe_delta: must be in (0, {MAX_RPE_DELTA:g}] {self.rpe_unit.value}, "
+                f"got {self.rpe_delta!r}"
+            )
         if self.rpe_unit is RpeUnit.FRAMES and self.rpe_delta != int(self.rpe_delta):
             raise ScoringError(f"option rpe_delta: must be a whole number of frames, got {self.rpe_delta!r}")
+        if self.rpe_unit is RpeUnit.SECONDS and self.rpe_delta < MIN_RPE_DELTA_S:
+            raise ScoringError(
+                f"option rpe_delta: {self.rpe_delta!r} s is below 1 ns, the resolution of timestamps"
+            )
         lengths = tuple(float(x) for x in self.drift_lengths_m)
         if not lengths:
             raise ScoringError("option drift_lengths_m: needs at least one segment length")
-        if any(not (math.isfinite(x) and x > 0.0) for x in lengths):
-            raise ScoringError(f"option drift_lengths_m: lengths must be finite and > 0, got {lengths}")
+        if any(not (0.0 < x <= MAX_DRIFT_LENGTH_M) for x in lengths):
+            raise ScoringError(
+                f"option drift_lengths_m: lengths must be in (0, {MAX_DRIFT_LENGTH_M:g}] m, got {lengths}"
+            )
         if len(set(lengths)) != len(lengths):
             raise ScoringError(f"option drift_lengths_m: duplicate lengths in {lengths}")
         object.__setattr__(self, "drift_lengths_m", lengths)

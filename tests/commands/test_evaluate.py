@@ -126,6 +126,82 @@ def test_bad_option_values_are_argparse_errors(
     capsys.readouterr()
 
 
+@pytest.mark.parametrize(
+    ("extra", "problem"),
+    [
+        (["--offset", "1e30"], "argument --offset: must be within ±1e+06 s, got '1e30'"),
+        (["--offset", "-1000001"], "argument --offset: must be within ±1e+06 s"),
+        (["--max-diff", "1e30"], "argument --max-diff: must be in [0, 1000] s, got '1e30'"),
+        (["--max-diff", "-0.1"], "argument --max-diff: must be in [0, 1000] s"),
+        (["--rpe-delta", "1e30"], "argument --rpe-delta: must be in (0, 1e+07], got '1e30'"),
+        (["--rpe-delta", "1e30", "--rpe-unit", "f"], "argument --rpe-delta: must be in (0, 1e+07]"),
+        (["--rpe-delta", "0"], "argument --rpe-delta: must be in (0, 1e+07]"),
+        (
+            ["--drift-lengths", "10,1e30"],
+            "argument --drift-lengths: lengths must be positive numbers up to 1e+06 m",
+        ),
+    ],
+)
+def test_out_of_range_option_values_are_argparse_errors_not_tracebacks(
+    pair: tuple[Path, Path], capsys: pytest.CaptureFixture[str], extra: list[str], problem: str
+) -> None:
+    # each of these used to end in an OverflowError traceback
+    with pytest.raises(SystemExit) as info:
+        main(["evaluate", str(pair[0]), str(pair[1]), *extra])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: drivebench evaluate: ") and err.count("\n") == 1 and problem in err
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (
+            ["--rpe-delta", "1e-12"],
+            "option rpe_delta: 1e-12 s is below 1 ns, the resolution of timestamps",
+        ),
+        (
+            ["--rpe-delta", "2.5", "--rpe-unit", "f"],
+            "option rpe_delta: must be a whole number of frames, got 2.5",
+        ),
+    ],
+)
+def test_rpe_delta_the_unit_rules_out_is_one_error_line(
+    pair: tuple[Path, Path], capsys: pytest.CaptureFixture[str], extra: list[str], message: str
+) -> None:
+    code, out, err = run(["evaluate", str(pair[0]), str(pair[1]), *extra], capsys)
+    assert code == 2 and out == "" and err == f"error: {message}\n"
+
+
+def test_rpe_delta_below_the_sampling_says_larger(
+    pair: tuple[Path, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    code, _, err = run(["evaluate", str(pair[0]), str(pair[1]), "--rpe-delta", "1e-6"], capsys)
+    assert code == 2 and err.startswith("error: RPE: no pose pair 1e-06 s apart")
+    assert err.endswith("choose a larger --rpe-delta\n")
+
+
+def test_limits_of_the_option_ranges_are_accepted(
+    pair: tuple[Path, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    code, out, _ = run(
+        [
+            "evaluate",
+            str(pair[0]),
+            str(pair[1]),
+            "--max-diff",
+            "1000",
+            "--rpe-delta",
+            "1",
+            "--rpe-unit",
+            "f",
+            "--json",
+        ],
+        capsys,
+    )
+    assert code == 0 and json.loads(out)["rpe"]["delta"] == 1.0
+
+
 def make_dirs(tmp_path: Path) -> tuple[Path, Path]:
     ref_dir, est_dir = tmp_path / "ref", tmp_path / "est"
     ref_dir.mkdir()

@@ -8,9 +8,11 @@ import pytest
 from evo.core.geometry import umeyama_alignment
 from scipy.spatial.transform import Rotation
 
-from app.scoring.alignment import fit_alignment
+from app.scoring.alignment import NEAR_COLLINEAR_RATIO, POSYAW_MAX_TILT_DEG, fit_alignment, z_tilt_deg
 from app.scoring.errors import AlignmentError
-from tests.scoring.trajgen import ground_truth
+from app.scoring.evaluation import evaluate_trajectory
+from app.scoring.options import EvaluationOptions
+from tests.scoring.trajgen import estimate_of, ground_truth
 
 
 def cloud(n: int = 50, seed: int = 0) -> np.ndarray:
@@ -130,3 +132,115 @@ def test_posyaw_on_vertical_motion_only_is_an_alignment_error() -> None:
     vertical = np.outer(np.arange(10.0), [0.0, 0.0, 1.0])
     with pytest.raises(AlignmentError, match="zero spread in x-y"):
         fit_alignment("posyaw", vertical, vertical)
+
+
+# --- posyaw needs gravity-aligned frames ------------------------------------------------------
+
+
+def tilted_world(traj_seed: int, euler_xyz_deg: tuple[float, float, float]) -> tuple[np.ndarray, ...]:
+    """Reference poses and the same poses expressed in a world rotated by the given angles (the
+    estimate's world), as (N, 3) positions and (N, 4) quaternions."""
+    gt = ground_truth(400, seed=traj_seed)
+    W = Rotation.from_euler("xyz", euler_xyz_deg, degrees=True)
+    est_p = W.apply(np.array(gt.positions))
+    est_q = (W * Rotation.from_quat(np.array(gt.quat_xyzw))).as_quat()
+    return np.array(gt.positions), np.array(gt.quat_xyzw), est_p, est_q
+
+
+def test_z_tilt_is_the_angle_between_body_z_axes_and_exact_for_tiny_angles() -> None:
+    ref_q = Rotation.from_rotvec(np.outer([0.0, 1.0, 2.0], [0.0, 0.0, 1.0])).as_quat()
+    for angle in (1e-7, 0.3, np.pi / 2, 3.0):
+        est_q = (Rotation.from_euler("x", angle) * Rotation.from_quat(ref_q)).as_quat()
+        tilt = z_tilt_deg(np.eye(3), ref_q, est_q)
+        np.testing.assert_allclose(tilt, np.degrees(angle), rtol=1e-9)
+        # the alignment rotation is applied to the estimate's axes: undoing the tilt gives 0
+        undo = Rotation.from_euler("x", -angle).as_matrix()
+        np.testing.assert_allclose(z_tilt_deg(undo, ref_q, est_q), 0.0, atol=1e-6)
+
+
+def test_posyaw_on_an_estimate_in_a_z_forward_camera_world_is_an_alignment_error() -> None:
+    # VO in its first camera frame: the world is the reference's rotated by 90° about x
+    ref_p, ref_q, est_p, est_q = tilted_world(11, (90.0, 0.0, 0.0))
+    with pytest.raises(AlignmentError) as info:
+        fit_alignment("posyaw", ref_p, est_p, ref_q, est_q)
+    message = str(info.value)
+    assert message.startswith("posyaw needs gravity-aligned frames: the estimate's z axis is tilted")
+    assert "median 90.0°" in message
+    assert message.endswith("express the estimate in a z-up world or use --align se3")
+    # se3 is the remedy it names: it recovers the rotation and zeroes the tilt
+    se3 = fit_alignment("se3", ref_p, est_p, ref_q, est_q)
+    assert se3.z_tilt_median_deg == pytest.approx(0.0, abs=1e-6)
+
+
+def test_evaluate_trajectory_refuses_posyaw_on_a_tilted_world_but_scores_se3() -> None:
+    gt = ground_truth(600, seed=12)
+    vo = estimate_of(gt, seed=13, displacement=((np.pi / 2, 0.0, 0.0), (1.0, 2.0, 3.0)))
+    with pytest.raises(AlignmentError, match="posyaw needs gravity-aligned frames"):
+        evaluate_trajectory(gt, vo)
+    result = evaluate_trajectory(gt, vo, EvaluationOptions(align="se3"))
+    assert result.ate_trans.rmse < 0.1  # 5 cm noise per axis
+    assert result.alignment.z_tilt_median_deg is not None and result.alignment.z_tilt_median_deg < 3.0
+
+
+@pytest.mark.parametrize("tilt_deg", [POSYAW_MAX_TILT_DEG - 2.0, POSYAW_MAX_TILT_DEG + 2.0])
+def test_posyaw_tilt_limit_is_the_named_threshold(tilt_deg: float) -> None:
+    # the world is pitched by tilt_deg; body axes have ~2° roll/pitch of their own, hence abs=0.05
+    ref_p, ref_q, est_p, est_q = tilted_world(14, (0.0, tilt_deg, 40.0))
+    if tilt_deg > POSYAW_MAX_TILT_DEG:
+        with pytest.raises(AlignmentError, match="tilted by a median ") as info:
+            fit_alignment("posyaw", ref_p, est_p, ref_q, est_q)
+        reported = float(str(info.value).split("median ")[1].split("°")[0])
+        assert reported == pytest.approx(tilt_deg, abs=0.05)
+    else:
+        result = fit_alignment("posyaw", ref_p, est_p, ref_q, est_q)
+        assert result.z_tilt_median_deg == pytest.approx(tilt_deg, abs=0.05)
+
+
+def test_posyaw_accepts_planar_data_and_moderate_pitch_drift() -> None:
+    gt = ground_truth(500, seed=15)
+    planar = fit_alignment("posyaw", gt.positions, gt.positions + 1.0, gt.quat_xyzw, gt.quat_xyzw)
+    assert planar.z_tilt_median_deg == pytest.approx(0.0, abs=1e-9)
+    # the estimate's pitch drifts linearly from 0 to 5° (positions as the reference)
+    drift = Rotation.from_rotvec(np.outer(np.radians(np.linspace(0.0, 5.0, len(gt))), [0.0, 1.0, 0.0]))
+    est_q = (drift * Rotation.from_quat(np.array(gt.quat_xyzw))).as_quat()
+    result = fit_alignment("posyaw", gt.positions, gt.positions, gt.quat_xyzw, est_q)
+    assert result.z_tilt_median_deg == pytest.approx(2.5, abs=0.01)
+    np.testing.assert_allclose(result.rotation, np.eye(3), atol=1e-12)
+
+
+# --- nearly collinear positions (se3 / sim3) ---------------------------------------------------
+
+
+def corridor(n: int = 200, noise_m: float = 0.05, seed: int = 16) -> np.ndarray:
+    """A straight 20 m corridor along x with Gaussian noise of `noise_m` across it (y, z)."""
+    rng = np.random.default_rng(seed)
+    x = np.linspace(0.0, 20.0, n)
+    return np.stack([x, rng.normal(0.0, noise_m, n), rng.normal(0.0, noise_m, n)], axis=1)
+
+
+@pytest.mark.parametrize("method", ["se3", "sim3"])
+@pytest.mark.parametrize("noise_m", [0.0, 0.01, 0.05])
+def test_a_straight_corridor_with_centimetre_noise_is_nearly_collinear(method: str, noise_m: float) -> None:
+    est = corridor(noise_m=noise_m)
+    ref = corridor(noise_m=noise_m, seed=17)
+    with pytest.raises(AlignmentError) as info:
+        fit_alignment(method, ref, est)
+    message = str(info.value)
+    assert f"{method} alignment undefined: estimate positions are (nearly) collinear" in message
+    assert f"(needs >= {NEAR_COLLINEAR_RATIO:.0%})" in message and "use --align posyaw" in message
+    # the ratio it names is the std across / along the corridor (std along: 20 / sqrt(12) m)
+    ratio = float(message.split("spread across the main direction ")[1].split("%")[0]) / 100
+    assert ratio == pytest.approx(noise_m / (20 / np.sqrt(12)), rel=0.1, abs=1e-4)
+    # posyaw still scores it
+    fit_alignment("posyaw", ref, est)
+
+
+@pytest.mark.parametrize("method", ["se3", "sim3"])
+def test_a_corridor_loop_and_a_random_cloud_are_not_collinear(method: str) -> None:
+    # out along y = 0 and back along y = 1 m, 5 cm noise: spread across / along ≈ 8.7 %
+    out, back = corridor(100), corridor(100, seed=18)[::-1] + np.array([0.0, 1.0, 0.0])
+    loop = np.concatenate([out, back])
+    R = Rotation.from_euler("xyz", [3.0, -2.0, 50.0], degrees=True)
+    result = fit_alignment(method, loop, R.inv().apply(loop - [1.0, 2.0, 0.0]))
+    np.testing.assert_allclose(result.rotation, R.as_matrix(), atol=1e-12)
+    fit_alignment(method, cloud(30, 3), cloud(30, 4))

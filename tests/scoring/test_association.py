@@ -116,3 +116,20 @@ def test_nearest_equals_evo_matching_time_indices(seed: int) -> None:
     evo_ref, evo_est = (evo_short, evo_long) if second_longer else (evo_long, evo_short)
     expected = list(zip(ref[evo_ref].tolist(), est[evo_est].tolist(), strict=True))
     assert pairs(ref, est, "nearest", max_diff_ns, offset_ns) == expected
+
+
+def test_huge_offset_or_max_diff_is_an_association_error_not_an_overflow() -> None:
+    t = np.arange(10, dtype=np.int64) * 100_000_000 + 1_403_636_579_763_555_527
+    for kwargs in ({"offset_ns": 10**39}, {"offset_ns": -(10**15) - 1}, {"max_diff_ns": 10**12 + 1}):
+        with pytest.raises(AssociationError, match="must be"):
+            associate(t, t, **kwargs)  # type: ignore[arg-type]
+    # the limits themselves are accepted
+    assert len(associate(t, t + 10**15, offset_ns=-(10**15), max_diff_ns=10**12)) == 10
+
+
+def test_association_indices_are_read_only() -> None:
+    t = np.arange(10, dtype=np.int64) * 1000
+    match = associate(t, t + 3, max_diff_ns=10)
+    for index in (match.ref_index, match.est_index):
+        with pytest.raises(ValueError, match="read-only"):
+            index[0] = 5

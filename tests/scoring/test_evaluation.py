@@ -21,7 +21,9 @@ def test_to_dict_is_exactly_the_design_schema() -> None:
     d = evaluate_trajectory(gt, estimate_of(gt, seed=2)).to_dict()
     assert set(d) == {"scorer_version", "matched", "coverage", "alignment", "ate", "rpe", "drift", "length"}
     assert d["scorer_version"] == SCORER_VERSION
-    assert set(d["alignment"]) == {"method", "scale", "rotation", "translation"}  # type: ignore[arg-type]
+    # §9's four keys, plus (added, never renamed) the median tilt between the body z axes
+    assert set(d["alignment"]) == {"method", "scale", "rotation", "translation", "z_tilt_median_deg"}  # type: ignore[arg-type]
+    assert 0.0 < d["alignment"]["z_tilt_median_deg"] < 30.0  # type: ignore[index]
     assert np.array(d["alignment"]["rotation"]).shape == (3, 3)  # type: ignore[index]
     assert len(d["alignment"]["translation"]) == 3  # type: ignore[index]
     assert set(d["ate"]) == {"trans", "rot_deg"}  # type: ignore[arg-type]
@@ -85,6 +87,14 @@ def test_options_validate_and_accept_strings() -> None:
         {"rpe_unit": "f", "rpe_delta": 1.5},
         {"drift_lengths_m": ()},
         {"drift_lengths_m": (10.0, 10.0)},
+        # bounds that keep int64 nanoseconds from overflowing (each was an OverflowError)
+        {"offset_s": 1e30},
+        {"offset_s": -1.000001e6},
+        {"max_diff_s": 1e30},
+        {"rpe_delta": 1e30},
+        {"rpe_delta": 1e30, "rpe_unit": "f"},
+        {"rpe_delta": 1e-12},  # below 1 ns: would round to Δ = 0
+        {"drift_lengths_m": (10.0, 1e30)},
     ):
         with pytest.raises(ScoringError):
             EvaluationOptions(**bad)  # type: ignore[arg-type]
@@ -97,3 +107,42 @@ def test_unsorted_trajectories_built_in_code_are_rejected() -> None:
     shuffled = Trajectory.create(gt.t_ns[::-1], gt.positions[::-1], gt.quat_xyzw[::-1])
     with pytest.raises(ScoringError, match="estimate timestamps are not strictly increasing"):
         evaluate_trajectory(gt, shuffled)
+
+
+def test_bounds_are_inclusive_at_their_limits() -> None:
+    o = EvaluationOptions(offset_s=-1e6, max_diff_s=1e3, rpe_delta=1e7, drift_lengths_m=(1e6,))
+    assert o.offset_s == -1e6 and o.rpe_delta == 1e7
+    assert EvaluationOptions(rpe_delta=1e-9).rpe_delta == 1e-9
+    assert EvaluationOptions(rpe_delta=1e7, rpe_unit="f").rpe_delta == 1e7  # type: ignore[arg-type]
+
+
+def test_result_arrays_are_read_only() -> None:
+    gt = ground_truth(400, seed=9)
+    ev = evaluate_trajectory(gt, estimate_of(gt, seed=10))
+    arrays = {
+        "series.t_ns": ev.series.t_ns,
+        "series.ref_positions": ev.series.ref_positions,
+        "series.est_positions": ev.series.est_positions,
+        "series.ate_trans_m": ev.series.ate_trans_m,
+        "series.ate_rot_deg": ev.series.ate_rot_deg,
+        "series.distance_m": ev.series.distance_m,
+        "alignment.rotation": ev.alignment.rotation,
+        "alignment.translation": ev.alignment.translation,
+        "rpe.i": ev.rpe.i,
+        "rpe.j": ev.rpe.j,
+        "rpe.trans_errors": ev.rpe.trans_errors,
+        "rpe.rot_errors_deg": ev.rpe.rot_errors_deg,
+        "drift.segment_length_m": ev.drift.segment_length_m,
+        "drift.segment_start": ev.drift.segment_start,
+        "drift.segment_t_err": ev.drift.segment_t_err,
+        "drift.segment_r_err": ev.drift.segment_r_err,
+    }
+    for name, array in arrays.items():
+        assert array.size > 0, name
+        with pytest.raises(ValueError, match="read-only"):
+            array[...] = 0
+        assert not array.flags.writeable, name
+    rmse = ev.ate_trans.rmse
+    assert float(np.sqrt(np.mean(ev.series.ate_trans_m**2))) == pytest.approx(rmse, rel=1e-12)
+    pooled = pool_evaluations([ev, ev])  # pooling concatenates, never writes
+    assert pooled["matched"] == 2 * ev.matched

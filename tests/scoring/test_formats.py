@@ -167,6 +167,15 @@ def test_euroc_seconds_are_rejected() -> None:
     assert "look like seconds" in err.problem
 
 
+@pytest.mark.parametrize("token", ["1.537165e+18", "1537165E12", "1.5371650000000000001e18"])
+def test_euroc_exponent_timestamps_are_named_as_such_not_as_seconds(token: str) -> None:
+    err = error_of(f"#timestamp,p,q\n1537165000000000000,0,0,0,1,0,0,0\n{token},0,0,0,1,0,0,0\n", "euroc")
+    assert err.line == 3
+    assert err.problem == (
+        f"timestamp {token!r} is in exponent notation: integer nanoseconds must be written out in full"
+    )
+
+
 def test_drive_seconds_are_rejected() -> None:
     err = error_of("1403636579.10 0 0 0 1 0 0 0\n1403636579.20 0 0 0 1 0 0 0\n", "drive")
     assert "look like seconds" in err.problem and "microseconds" in err.problem

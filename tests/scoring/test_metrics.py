@@ -166,8 +166,54 @@ def test_closest_after_equals_evo_bruteforce_with_stationary_runs(seed: int) -> 
 
 def test_no_rpe_pair_is_a_metric_error() -> None:
     gt = straight_line(5, 0.25)
-    with pytest.raises(MetricError, match="no pose pair 10 s apart"):
+    with pytest.raises(MetricError, match="no pose pair 10 s apart") as info:
         evaluate_trajectory(gt, gt, EvaluationOptions(align="none", rpe_delta=10.0))
+    assert str(info.value).endswith("they span only 1 s; choose a smaller --rpe-delta")
+
+
+@pytest.mark.parametrize(("delta", "unit"), [(1e-6, "s"), (1e-6, "m"), (0.1, "s"), (0.2, "m")])
+def test_rpe_delta_below_the_pose_spacing_says_choose_a_larger_delta(delta: float, unit: str) -> None:
+    gt = straight_line(5, 0.25)  # poses 0.25 s and 0.25 m apart
+    options = EvaluationOptions(align="none", rpe_delta=delta, rpe_unit=unit)  # type: ignore[arg-type]
+    with pytest.raises(MetricError) as info:
+        evaluate_trajectory(gt, gt, options)
+    message = str(info.value)
+    assert f"no pose pair {delta:g} {unit} apart" in message
+    assert message.endswith(
+        "Δ is shorter than the spacing of the poses (no separation within 10% of Δ); "
+        "choose a larger --rpe-delta"
+    )
+
+
+def test_rpe_delta_beyond_the_frames_says_choose_a_smaller_delta() -> None:
+    gt = straight_line(5, 0.25)
+    with pytest.raises(MetricError) as info:
+        evaluate_trajectory(gt, gt, EvaluationOptions(align="none", rpe_delta=7, rpe_unit="f"))  # type: ignore[arg-type]
+    assert str(info.value).endswith("they span only 4 f; choose a smaller --rpe-delta")
+
+
+@pytest.mark.parametrize(
+    ("delta", "unit", "problem"),
+    [
+        (1e30, "s", "must be in"),
+        (1e30, "m", "must be in"),
+        (1e30, "f", "must be in"),
+        (float("nan"), "s", "must be in"),
+        (0.0, "m", "must be in"),
+        (1.5, "f", "whole number of frames"),
+        (1e-12, "s", "below 1 ns"),
+        (4e-10, "s", "below 1 ns"),  # rounds to 0 ns
+    ],
+)
+def test_unrepresentable_rpe_delta_is_a_metric_error_not_an_overflow(
+    delta: float, unit: str, problem: str
+) -> None:
+    t = np.arange(50, dtype=np.int64) * 100_000_000
+    p = np.zeros((3, 50))
+    p[0] = np.arange(50) * 0.1
+    for pairs in ("all", "consecutive"):
+        with pytest.raises(MetricError, match=problem):
+            rpe_pairs(t, p, delta, unit, pairs)
 
 
 def test_accumulated_distances() -> None:
