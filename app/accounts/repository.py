@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from datetime import datetime
 
 from sqlalchemy import func, or_, select
 from sqlalchemy.orm import Session
 
-from app.models import ApiToken, User
+from app.models import ApiToken, RuleEvent, User
 
 
 class UserRepository:
@@ -35,6 +36,27 @@ class UserRepository:
         self.db.add(user)
         self.db.flush()
         return user
+
+
+class LoginFailureRepository:
+    """Failed password logins, kept in the rule-event ledger (kind `login_failed`, detail = login)."""
+
+    KIND = "login_failed"
+
+    def __init__(self, db: Session) -> None:
+        self.db = db
+
+    def since(self, login_key: str, since: datetime) -> Sequence[datetime]:
+        """Times of the failures for `login_key` after `since`, oldest first."""
+        return self.db.scalars(
+            select(RuleEvent.created_at)
+            .where(RuleEvent.kind == self.KIND, RuleEvent.detail == login_key, RuleEvent.created_at > since)
+            .order_by(RuleEvent.created_at)
+        ).all()
+
+    @classmethod
+    def event(cls, login_key: str, user: User | None, now: datetime) -> RuleEvent:
+        return RuleEvent(user_id=user.id if user else None, kind=cls.KIND, detail=login_key, created_at=now)
 
 
 class TokenRepository:

@@ -17,8 +17,9 @@ from app.accounts.exceptions import (
     UserExists,
     UserNotFound,
 )
-from app.accounts.repository import TokenRepository, UserRepository
+from app.accounts.repository import LoginFailureRepository, TokenRepository, UserRepository
 from app.core import security
+from app.core.errors import TooManyRequests
 from app.models import ApiToken, User, utcnow
 
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{1,63}$")
@@ -51,14 +52,37 @@ def create_user(db: Session, name: str, email: str, password: str, *, admin: boo
     return users.add(user)
 
 
-def authenticate(db: Session, login: str, password: str) -> User:
-    """The active user with this name or e-mail and password; one message for every failure."""
+LOGIN_FAILURE_LIMIT = 10
+"""Wrong passwords allowed for one login within `LOGIN_FAILURE_WINDOW`; then 429 until the oldest ages out."""
+
+LOGIN_FAILURE_WINDOW = timedelta(minutes=15)
+
+
+def authenticate(db: Session, login: str, password: str, *, now: datetime | None = None) -> User:
+    """The active user with this name or e-mail and password; one message for every failure.
+
+    Guessing is throttled per login (whether or not the account exists, so the limit reveals
+    nothing): after `LOGIN_FAILURE_LIMIT` failures in `LOGIN_FAILURE_WINDOW`, further attempts are
+    refused with 429 before any password hash is computed. Failures are recorded as audit rows,
+    which outlive the request's rolled-back transaction.
+    """
+    now = now or utcnow()
+    key = login.strip().lower()[:200]
+    failures = LoginFailureRepository(db)
+    recent = failures.since(key, now - LOGIN_FAILURE_WINDOW)
+    if len(recent) >= LOGIN_FAILURE_LIMIT:
+        oldest = recent[len(recent) - LOGIN_FAILURE_LIMIT]
+        raise TooManyRequests(
+            f"too many failed logins for {login!r}: try again later",
+            retry_after_s=(oldest + LOGIN_FAILURE_WINDOW - now).total_seconds(),
+        )
     user = UserRepository(db).by_login(login)
     if user is None:
         security.verify_password(_DUMMY_HASH, password)  # same cost as for a real account: no enumeration
-        raise InvalidCredentials("wrong user name/e-mail or password")
-    if not user.is_active or not security.verify_password(user.password_hash, password):
-        raise InvalidCredentials("wrong user name/e-mail or password")
+    if user is None or not user.is_active or not security.verify_password(user.password_hash, password):
+        refused = InvalidCredentials("wrong user name/e-mail or password")
+        refused.audit.append(LoginFailureRepository.event(key, user, now))
+        raise refused
     if security.password_needs_rehash(user.password_hash):
         user.password_hash = security.hash_password(password)
     return user
