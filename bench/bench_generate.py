@@ -6,7 +6,8 @@ For each preset it runs `drivebench dataset generate OUT --preset P --seed S` in
 under bench/out/ (gitignored), `--repeat` times, and reports the best wall time, the peak RSS of
 the child (ru_maxrss from os.wait4), the output size, what was generated (sessions, images, km,
 hours, baseline archives) and whether the repeated runs wrote byte-identical trees (SHA-256 over
-all files). `--write` also stores the report in bench/results/generate.txt.
+all files), and how the written ground truth's path length compares with benchmark.yaml's
+length_m (the true camera path). `--write` also stores the report in bench/results/generate.txt.
 The requirement it checks: the paper preset (Table I, 74 sessions) generates in under 2 minutes.
 """
 
@@ -54,6 +55,27 @@ def run(preset: str, seed: int, out: Path) -> tuple[float, int, str]:
     return elapsed, usage.ru_maxrss // 1024, stdout.strip()
 
 
+def groundtruth_lengths(root: Path) -> str:
+    """One line: groundtruth.txt path length against benchmark.yaml's length_m (true camera path)."""
+    sys.path.insert(0, str(ROOT))
+    from app.benchmarks.folder import read_benchmark
+
+    bench = read_benchmark(root)
+    ratios, gt_total, yaml_total = [], 0.0, 0.0
+    for session in bench.spec.sessions:
+        if session.groundtruth and session.length_m:
+            gt = bench.groundtruth(session.name).path_length_m()
+            ratios.append(gt / session.length_m - 1.0)
+            gt_total += gt
+            yaml_total += session.length_m
+    excess = 100 * (gt_total / yaml_total - 1)
+    return (
+        f"  groundtruth.txt path length vs length_m (true camera path), {len(ratios)} sessions: "
+        f"total {gt_total / 1e3:.2f} km vs {yaml_total / 1e3:.2f} km ({excess:+.2f} %), "
+        f"per session {100 * min(ratios):+.2f} … {100 * max(ratios):+.2f} %"
+    )
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=2)
@@ -84,6 +106,7 @@ def main() -> int:
             f"peak RSS {rss} MiB, output {size / 1e6:.0f} MB",
             f"  {summary}",
             f"  byte-identical across runs: {identical} (sha256 {digests[0][:16]})",
+            groundtruth_lengths(OUT / f"{preset}-0"),
         ]
         if preset == "paper":
             verdict = "meets" if min(times) < 120.0 else "MISSES"
