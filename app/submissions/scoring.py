@@ -57,7 +57,7 @@ from app.models import (
     utcnow,
 )
 from app.scoring import SCORER_VERSION
-from app.scoring.errors import InvalidTrajectoryFile, ScoringError
+from app.scoring.errors import AssociationError, InvalidTrajectoryFile, ScoringError
 from app.scoring.evaluation import TrajectoryEvaluation, evaluate_trajectory, pool_evaluations
 from app.scoring.formats import TrajectoryFormat, parse_trajectory
 from app.scoring.placerec import (
@@ -250,6 +250,23 @@ def _check_answers_query_frames(
         f"nearest image; {query_t_ns.shape[0]} query frames here), stamped within 1 ms",
         _data_line_number(text, k),
     )
+
+
+def _public_reason(exc: ScoringError, estimate: Trajectory, spec: Any) -> str:
+    """Why a session could not be scored, in words that reveal nothing hidden.
+
+    The scorer's own association message names the reference's time span, which on the server is
+    the hidden ground truth's (for imported recordings it may cover only part of the session): the
+    submitter is told about their own file and the track's window instead.
+    """
+    if isinstance(exc, AssociationError) and len(estimate) > 0:
+        t = estimate.t_ns
+        return (
+            f"no pose within {spec.max_diff_s:g} s of a ground-truth pose (the file's poses span "
+            f"{t[0] / NS_PER_S:.3f}..{t[-1] / NS_PER_S:.3f} s; check the time unit and the "
+            "session's image_timestamps.txt)"
+        )
+    return _WS.sub(" ", str(exc))
 
 
 def _data_line_number(text: str, row: int) -> int | None:
@@ -458,7 +475,7 @@ def score_submission(
                 submission_id, submission.status, "rejected", message, gt_version=version.number
             )
         except ScoringError as exc:
-            reason = f"{item.member}: {_WS.sub(' ', str(exc))}"
+            reason = f"{item.member}: {_public_reason(exc, item.trajectory, spec)}"
             failures.append(reason)
             db.add(
                 SessionResult(

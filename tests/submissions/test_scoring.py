@@ -16,6 +16,7 @@ from app.scoring.evaluation import evaluate_trajectory
 from app.scoring.formats import parse_trajectory
 from app.submissions.scoring import ScoreOutcome, claim_submission, score_submission
 from tests.service_helpers import (
+    ALL_SESSIONS,
     TEST_SESSIONS,
     estimate_text,
     groundtruth,
@@ -126,6 +127,10 @@ def test_a_session_that_cannot_be_matched_makes_the_entry_incomplete_not_rejecte
     aggregate = db.scalars(select(AggregateResult)).one()
     assert not aggregate.complete and aggregate.n_failed == 1
     assert sub.error is not None and session_to_filename(TEST_SESSIONS[1]) in sub.error
+    # The reason speaks of the submitter's file, never of the hidden ground truth's time span.
+    gt = groundtruth(ALL_SESSIONS.index(TEST_SESSIONS[1]))
+    gt_span = f"{gt.t_ns[0] / 1e9:.3f}..{gt.t_ns[-1] / 1e9:.3f}"
+    assert "no pose within 0.02 s of a ground-truth pose" in sub.error and gt_span not in sub.error
 
 
 def test_new_ground_truth_version_rescoring_keeps_the_old_results(tiny: Session, tmp_path: Path) -> None:
