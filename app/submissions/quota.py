@@ -1,27 +1,55 @@
 """Anti-overfitting rules per track (DESIGN §6), checked under a lock so concurrent uploads serialise.
 
 Per user and track: at most `max_per_day` submissions in any rolling 24 h and `max_per_month` in
-any rolling 30 days (statuses in `QUOTA_STATUSES`: failed, rejected and cancelled ones do not
-count), at least `min_gap_s` between two, and at most `max_rejected_per_day` rejected uploads in
-24 h (a separate, small quota). Admins (hosts submitting baselines) are exempt.
+any rolling 30 days, at least `min_gap_s` between two, and at most `max_rejected_per_day` rejected
+uploads in 24 h (a separate, small quota). Admins (hosts submitting baselines) are exempt.
+
+What counts is the user's own uploads, by their upload time (`created_at`), with the outcome the
+user caused, never what the host did later:
+- the normal quota charges every upload except a system fault (`failed`), a bad upload (`rejected`,
+  its own quota) and one cancelled before it was scored;
+- the rejected quota charges uploads the worker rejected plus uploads refused at upload time for
+  their content (invalid archive, too large: an `upload_refused` rule event, see
+  `record_refused_upload`), so nobody can send unlimited bad 50 MB uploads.
+A re-score (`service.request_rescore`) is the host's action and moves submissions back to `queued`;
+it writes a `rescore` rule event. For a submission with such an event, the outcome before its first
+re-score decides (a `failed`/`rejected`/`cancelled` rule event older than it), not its current
+status, so a re-score never uses up a user's quota or min-gap, and a re-score that fails or
+rejects does not give quota back either.
 
 Atomicity: `check_and_reserve` first locks the user's (user, track) counter row (`SELECT ... FOR
 UPDATE` on PostgreSQL; on SQLite the request already holds the database write lock from `BEGIN
 IMMEDIATE`), then counts, then the caller inserts the submission in the same transaction. A second
-concurrent upload of the same user waits on the lock and then sees the first one's row.
+concurrent upload of the same user waits on the lock and then sees the first one's row. (An
+`upload_refused` event is written after its request rolled back, i.e. after the lock was released:
+an upload that was already waiting on the lock at that instant may still get through.)
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 
-from app.models import RuleEvent, SubmissionStatus, Track, User
+from sqlalchemy import ColumnElement, and_, func, or_, select
+from sqlalchemy.orm import Session, aliased
+
+from app.core.errors import HTTPError
+from app.models import RuleEvent, Submission, SubmissionStatus, Track, User
 from app.submissions.exceptions import QuotaExceeded
 from app.submissions.repository import QUOTA_STATUSES, SubmissionRepository
 
 DAY = timedelta(days=1)
 MONTH = timedelta(days=30)
+
+RESCORE_EVENT = "rescore"
+REFUSED_UPLOAD_EVENT = "upload_refused"
+# Outcomes (rule event kinds) that take a submission out of the normal quota.
+_UNCHARGED_OUTCOMES = (
+    SubmissionStatus.FAILED.value,
+    SubmissionStatus.REJECTED.value,
+    SubmissionStatus.CANCELLED.value,
+)
 
 
 @dataclass(frozen=True)
@@ -48,12 +76,118 @@ class QuotaStatus:
         return out
 
 
+def record_refused_upload(error: HTTPError, user: User, track: Track, now: datetime) -> RuleEvent:
+    """Charge an upload refused for its content (`error`: the 413/422 about to be raised) to the
+    track's rejected quota: an `upload_refused` rule event added to `error.audit`, which the request
+    dependency (`app.core.deps.get_db`) stores in a transaction of its own after the request's
+    rollback. Returns the event."""
+    event = RuleEvent(
+        user_id=user.id,
+        track_id=track.id,
+        kind=REFUSED_UPLOAD_EVENT,
+        detail=f"{error.code}: {error.detail}"[:2000],
+        created_at=now,
+    )
+    error.audit.append(event)
+    return event
+
+
+def _first_rescore_id() -> ColumnElement[int | None]:
+    """Id of the submission's first `rescore` rule event (NULL: never re-scored); correlated."""
+    rescore = aliased(RuleEvent)
+    return (
+        select(func.min(rescore.id))
+        .where(
+            rescore.user_id == Submission.user_id,
+            rescore.track_id == Submission.track_id,
+            rescore.submission_id == Submission.id,
+            rescore.kind == RESCORE_EVENT,
+        )
+        .correlate(Submission)
+        .scalar_subquery()
+    )
+
+
+def _outcome_before_first_rescore(kinds: Sequence[str]) -> ColumnElement[bool]:
+    event = aliased(RuleEvent)
+    return (
+        select(event.id)
+        .where(
+            event.user_id == Submission.user_id,
+            event.track_id == Submission.track_id,
+            event.submission_id == Submission.id,
+            event.kind.in_(list(kinds)),
+            event.id < _first_rescore_id(),
+        )
+        .correlate(Submission)
+        .exists()
+    )
+
+
+def charged(quota: str) -> ColumnElement[bool]:
+    """Whether a submission row counts against the user's `normal` or `rejected` quota (module
+    docstring): its status if it was never re-scored, else its outcome before the first re-score."""
+    never_rescored = _first_rescore_id().is_(None)
+    if quota == "normal":
+        return or_(
+            and_(never_rescored, Submission.status.in_([s.value for s in QUOTA_STATUSES])),
+            and_(~never_rescored, ~_outcome_before_first_rescore(_UNCHARGED_OUTCOMES)),
+        )
+    if quota == "rejected":
+        return or_(
+            and_(never_rescored, Submission.status == SubmissionStatus.REJECTED.value),
+            and_(~never_rescored, _outcome_before_first_rescore((SubmissionStatus.REJECTED.value,))),
+        )
+    raise ValueError(f"quota must be 'normal' or 'rejected', not {quota!r}")
+
+
+def _charged_times(db: Session, user: User, track: Track, since: datetime, quota: str) -> list[datetime]:
+    """Upload times (ascending, UTC) of the user's submissions to `track` after `since` that count
+    against `quota`."""
+    return list(
+        db.scalars(
+            select(Submission.created_at)
+            .where(
+                Submission.user_id == user.id,
+                Submission.track_id == track.id,
+                Submission.created_at > since,
+                charged(quota),
+            )
+            .order_by(Submission.created_at)
+        ).all()
+    )
+
+
+def _last_charged(db: Session, user: User, track: Track) -> datetime | None:
+    return db.scalar(
+        select(func.max(Submission.created_at)).where(
+            Submission.user_id == user.id, Submission.track_id == track.id, charged("normal")
+        )
+    )
+
+
+def _refused_times(db: Session, user: User, track: Track, since: datetime) -> list[datetime]:
+    return list(
+        db.scalars(
+            select(RuleEvent.created_at).where(
+                RuleEvent.user_id == user.id,
+                RuleEvent.track_id == track.id,
+                RuleEvent.kind == REFUSED_UPLOAD_EVENT,
+                RuleEvent.created_at > since,
+            )
+        ).all()
+    )
+
+
 def quota_status(db_repo: SubmissionRepository, user: User, track: Track, now: datetime) -> QuotaStatus:
     if user.is_admin:
         return QuotaStatus(None, None, None, None, None, None)
-    day = db_repo.created_since(user.id, track.id, now - DAY, QUOTA_STATUSES)
-    month = db_repo.created_since(user.id, track.id, now - MONTH, QUOTA_STATUSES)
-    rejected = db_repo.created_since(user.id, track.id, now - DAY, (SubmissionStatus.REJECTED,))
+    db = db_repo.db
+    month = _charged_times(db, user, track, now - MONTH, "normal")
+    day = [t for t in month if t > now - DAY]
+    rejected = sorted(
+        _charged_times(db, user, track, now - DAY, "rejected") + _refused_times(db, user, track, now - DAY)
+    )
     waits: list[datetime] = []
     remaining_day = remaining_month = remaining_rejected = None
     if track.max_per_day is not None:
@@ -69,7 +203,7 @@ def quota_status(db_repo: SubmissionRepository, user: User, track: Track, now: d
         if remaining_rejected == 0:
             waits.append(rejected[len(rejected) - track.max_rejected_per_day] + DAY if rejected else now)
     if track.min_gap_s:
-        last = db_repo.last_created(user.id, track.id, QUOTA_STATUSES)
+        last = _last_charged(db, user, track)
         if last is not None and now - last < timedelta(seconds=track.min_gap_s):
             waits.append(last + timedelta(seconds=track.min_gap_s))
     return QuotaStatus(

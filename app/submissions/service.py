@@ -35,6 +35,7 @@ from app.scoring.formats import TrajectoryFormat
 from app.submissions import archive
 from app.submissions.archive import archive_limits
 from app.submissions.exceptions import (
+    InvalidArchive,
     InvalidSubmission,
     InvalidTransition,
     NoBenchmark,
@@ -42,11 +43,20 @@ from app.submissions.exceptions import (
     TrackNotFound,
     UploadTooLarge,
 )
-from app.submissions.quota import QuotaStatus, check_and_reserve, quota_status
+from app.submissions.quota import (
+    RESCORE_EVENT,
+    QuotaStatus,
+    check_and_reserve,
+    quota_status,
+    record_refused_upload,
+)
 from app.submissions.repository import MethodRepository, SubmissionRepository
 from app.submissions.schemas import SubmissionCreate
 
 log = logging.getLogger(__name__)
+
+# What `request_rescore` may re-queue (its docstring says why rejected/cancelled/withdrawn never).
+RESCORE_STATUSES = (SubmissionStatus.SCORED, SubmissionStatus.FAILED)
 
 TERMINAL_STATUSES = (
     SubmissionStatus.SCORED,
@@ -111,7 +121,13 @@ def create_submission(
     now: datetime | None = None,
     is_baseline: bool = False,
 ) -> CreatedSubmission:
-    """Accept an upload: quota under lock, stream to storage, archive checks, row `queued`, task buffered."""
+    """Accept an upload: quota under lock, stream to storage, archive checks, row `queued`, task buffered.
+
+    An upload refused for its content (413 too large, 422 invalid archive) raises with an
+    `upload_refused` rule event in the error's `audit` rows: the request dependency
+    (`app.core.deps.get_db`) stores it after the rollback, and it counts against the track's
+    rejected quota, so the next upload past that quota gets 429 with Retry-After before it is read.
+    Callers outside a request that want the event kept add `error.audit` themselves."""
     now = now or utcnow()
     try:
         fmt = TrajectoryFormat(form.format)
@@ -135,9 +151,17 @@ def create_submission(
             max_bytes=max_bytes,
         )
     except storage.StreamTooLarge:
-        raise UploadTooLarge(f"{safe_name}: larger than the upload limit of {max_bytes} bytes") from None
+        too_large = UploadTooLarge(f"{safe_name}: larger than the upload limit of {max_bytes} bytes")
+        record_refused_upload(too_large, user, track, now)
+        raise too_large from None
     sessions = track_session_names(db, track)
-    files = archive.session_files(storage.decode(stored), safe_name, sessions, limits)
+    try:
+        files = archive.session_files(storage.decode(stored), safe_name, sessions, limits)
+    except InvalidArchive as refused:
+        # Bad input at upload time counts against the small rejected quota (DESIGN §6) like a file
+        # the worker rejects; the rule event is an audit row, stored after the request rolls back.
+        record_refused_upload(refused, user, track, now)
+        raise
     method = _method_for(db, user, form)
     rules: dict[str, Any] = dict(track.spec.get("rules") or {})
     expiry_days = int(rules.get("anonymous_expiry_days") or settings.anonymous_expiry_days)
@@ -328,8 +352,19 @@ def request_rescore(
     force: bool = False,
     now: datetime | None = None,
 ) -> list[int]:
-    """Queue every scored/rejected/failed submission (of `track`, or all) that has no results for the
-    current ground-truth version and scorer version (`force`: all of them). Old results are kept."""
+    """Queue, for a new ground-truth or scorer version (DESIGN §6), every `scored` or `failed`
+    submission (of `track`, or all) that has no results for the current versions (`force`: every
+    scored one, and the failed ones). Old results are kept: the leaderboard keeps ranking an entry
+    on them until the new ones land, and the upload time (the rank tie-breaker) is not touched.
+
+    Which submissions: `rejected` ones were bad input (the file or archive, not the ground truth or
+    scorer, was at fault), `cancelled` and `withdrawn` ones were taken back by their owner, and
+    running/queued ones are already on their way: none of them is ever re-queued. `failed` ones
+    are (a system fault, DESIGN §6: retried, never the user's loss); they lack current results by
+    definition, so every re-score retries them with a fresh attempt budget.
+
+    Re-scoring is the host's action: the `rescore` rule event it writes marks the submission so
+    that the quota keeps charging it as it was before (see `app.submissions.quota`)."""
     now = now or utcnow()
     benchmark = current_benchmark(db)
     bench_repo = BenchmarkRepository(db)
@@ -338,9 +373,8 @@ def request_rescore(
         raise NoBenchmark("the benchmark has no ground truth loaded")
     tracks = [get_track(db, track)] if track else list(bench_repo.tracks(benchmark.id))
     repo = SubmissionRepository(db)
-    statuses = (SubmissionStatus.SCORED, SubmissionStatus.REJECTED, SubmissionStatus.FAILED)
     queued: list[int] = []
-    for submission in repo.of_track_with_status([t.id for t in tracks], statuses):
+    for submission in repo.of_track_with_status([t.id for t in tracks], RESCORE_STATUSES):
         if not force and repo.aggregate(submission.id, version.id, SCORER_VERSION) is not None:
             continue
         submission.status = SubmissionStatus.QUEUED.value
@@ -355,7 +389,7 @@ def request_rescore(
                 user_id=submission.user_id,
                 track_id=submission.track_id,
                 submission_id=submission.id,
-                kind="rescore",
+                kind=RESCORE_EVENT,
                 detail=f"gt version {version.number}, scorer {SCORER_VERSION}",
                 created_at=now,
             )

@@ -151,3 +151,98 @@ def test_concurrent_uploads_cannot_exceed_the_daily_limit(
     assert sorted(outcomes) == ["accepted"] * limit + ["refused"] * (n_threads - limit)
     db.rollback()
     assert db.scalar(select(func.count()).select_from(Submission)) == limit
+
+
+def _fail(db: Session, sub_id: int) -> None:
+    """`failed` as the system makes it: the worker dies, the next claim finds no attempts left."""
+    from app.submissions.scoring import claim_submission
+
+    settings = Settings(max_attempts=1, lease_s=60)
+    t0 = utcnow()
+    assert claim_submission(db, sub_id, worker_id="dead", now=t0, settings=settings) is None
+    db.commit()
+    outcome = claim_submission(db, sub_id, worker_id="w", now=t0 + timedelta(seconds=61), settings=settings)
+    db.commit()
+    assert outcome is not None and outcome.action == "failed"
+
+
+def test_a_rescore_never_uses_up_quota_or_min_gap_and_a_failed_rescore_gives_none_back(
+    tiny: Session, tmp_path: Path
+) -> None:
+    from app.submissions.scoring import score_submission
+    from app.submissions.service import request_rescore
+
+    db = tiny
+    _set_rules(db, max_per_day=2, max_per_month=5, min_gap_s=600.0)
+    user = make_user(db)
+    faulted = submit(db, user, trajectory_archive(), method="faulted")
+    _fail(db, faulted.id)  # a system fault: not the user's loss, not even for the min gap
+    fresh = quota_for(db, user, "odometry")
+    assert (fresh.remaining_day, fresh.remaining_month, fresh.allowed_now) == (2, 5, True)
+
+    assert request_rescore(db, TaskBuffer()) == [faulted.id]  # the host retries it
+    db.commit()
+    during = quota_for(db, user, "odometry")
+    assert (during.remaining_day, during.remaining_month, during.allowed_now) == (2, 5, True)
+    assert score_submission(db, faulted.id, worker_id="w2").action == "scored"
+    db.commit()
+    scored = quota_for(db, user, "odometry")
+    assert (scored.remaining_day, scored.remaining_month, scored.allowed_now) == (2, 5, True)
+
+    # The user's own upload counts, by its upload time, whatever a later re-score does to it.
+    mine = submit(db, user, trajectory_archive(), method="mine")
+    assert score_submission(db, mine.id, worker_id="w").action == "scored"
+    db.commit()
+    load_tiny(db, tmp_path / "bench2", gt_phase=0.02)
+    _set_rules(db, max_per_day=2, max_per_month=5, min_gap_s=600.0)  # loading resets the rules
+    assert request_rescore(db, TaskBuffer(), force=True) == [faulted.id, mine.id]
+    db.commit()
+    _fail(db, mine.id)  # the re-score hits a system fault: the upload still counted
+    after = quota_for(db, user, "odometry")
+    assert (after.remaining_day, after.remaining_month) == (1, 4)
+    assert after.next_allowed_at == mine.created_at + timedelta(seconds=600)
+
+
+def test_refused_uploads_count_against_the_rejected_quota_and_then_uploads_get_429(tiny: Session) -> None:
+    from app.models import RuleEvent
+    from app.submissions.exceptions import InvalidArchive, UploadTooLarge
+
+    db = tiny
+    _set_rules(db, max_per_day=10, max_rejected_per_day=2, min_gap_s=None)
+    user = make_user(db)
+
+    def refused(content: bytes, settings: Settings) -> InvalidArchive | UploadTooLarge:
+        with pytest.raises((InvalidArchive, UploadTooLarge)) as info:
+            submit(db, user, content, settings=settings)
+        db.rollback()
+        error = info.value
+        assert isinstance(error, InvalidArchive | UploadTooLarge)
+        # What the request dependency does with an expected error: store its audit rows anyway.
+        db.add_all(error.audit)
+        db.commit()
+        return error
+
+    not_a_zip = refused(b"no zip here", Settings())
+    assert (not_a_zip.status_code, not_a_zip.code) == (422, "invalid_archive")
+    assert quota_for(db, user, "odometry").remaining_rejected_day == 1
+    too_large = refused(trajectory_archive(), Settings(max_upload_bytes=1000))
+    assert (too_large.status_code, too_large.code) == (413, "upload_too_large")
+    status = quota_for(db, user, "odometry")
+    assert (status.remaining_rejected_day, status.remaining_day, status.allowed_now) == (0, 10, False)
+    events = db.scalars(select(RuleEvent).where(RuleEvent.kind == "upload_refused")).all()
+    assert [(e.user_id, e.detail.split(":")[0]) for e in events] == [
+        (user.id, "invalid_archive"),
+        (user.id, "upload_too_large"),
+    ]
+    with pytest.raises(QuotaExceeded, match="2 rejected uploads per 24 h") as info:
+        submit(db, user, trajectory_archive())  # even a good upload waits for the window
+    db.rollback()
+    first = events[0].created_at
+    expected_wait = (first + timedelta(days=1) - utcnow()).total_seconds()
+    assert abs(info.value.retry_after_s - expected_wait) <= 2
+    # The window slides: once the first refusal is older than 24 h, one upload is allowed again.
+    older = first - timedelta(days=1)
+    db.execute(update(RuleEvent).where(RuleEvent.id == events[0].id).values(created_at=older))
+    db.commit()
+    assert quota_for(db, user, "odometry").remaining_rejected_day == 1
+    submit(db, user, trajectory_archive())
