@@ -117,20 +117,25 @@ def _check_spread(points: FloatArray, name: str, method: Alignment, planar: bool
         )
 
 
-def _z_axes(quat_xyzw: FloatArray) -> FloatArray:
-    """(N, 4) unit quaternions (x, y, z, w) -> (3, N) third columns R e_z of their rotations."""
+def _z_axis(quat_xyzw: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(N, 4) unit quaternions (x, y, z, w) -> the components of R e_z (third column), (N,) each."""
     x, y, z, w = quat_xyzw.T
-    return np.stack((2.0 * (x * z + y * w), 2.0 * (y * z - x * w), 1.0 - 2.0 * (x * x + y * y)))
+    return 2.0 * (x * z + y * w), 2.0 * (y * z - x * w), 1.0 - 2.0 * (x * x + y * y)
 
 
 def z_tilt_deg(rotation: FloatArray, ref_quat_xyzw: FloatArray, est_quat_xyzw: FloatArray) -> FloatArray:
     """(N,) angle (deg) between R_ref,i e_z and R R_est,i e_z for (N, 4) matched orientations, as
-    atan2(|a × b|, a · b) (accurate for small and large angles)."""
-    a = _z_axes(ref_quat_xyzw)
-    b = rotation @ _z_axes(est_quat_xyzw)
-    cross = np.cross(a, b, axis=0)
-    sin = np.sqrt(np.einsum("ij,ij->j", cross, cross))
-    cos = np.einsum("ij,ij->j", a, b)
+    atan2(|a × b|, a · b) (accurate for small and large angles). Component arrays, no stacking:
+    this runs on every matched pose of a posyaw evaluation."""
+    ax, ay, az = _z_axis(ref_quat_xyzw)
+    ex, ey, ez = _z_axis(est_quat_xyzw)
+    r = rotation
+    bx = r[0, 0] * ex + r[0, 1] * ey + r[0, 2] * ez
+    by = r[1, 0] * ex + r[1, 1] * ey + r[1, 2] * ez
+    bz = r[2, 0] * ex + r[2, 1] * ey + r[2, 2] * ez
+    cx, cy, cz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    sin = np.sqrt(cx * cx + cy * cy + cz * cz)
+    cos = ax * bx + ay * by + az * bz
     return np.degrees(np.arctan2(sin, cos))
 
 
