@@ -172,10 +172,20 @@ def register(subparsers: Any) -> None:
     token_create.set_defaults(handler=run_token_create)
 
     rescore = subparsers.add_parser(
-        "rescore", help="re-score entries lacking results for the current ground truth and scorer versions"
+        "rescore",
+        help="re-score entries lacking results for the current ground truth and scorer versions",
+        description=(
+            "Queue scored submissions that have no results for the current ground-truth and scorer "
+            "versions, and failed ones (system faults), for scoring again. Rejected, cancelled and "
+            "withdrawn submissions are never re-queued. Old results are kept: the leaderboard ranks "
+            "an entry on them, with their versions, until the new results land. Re-scoring never "
+            "counts against a user's quota."
+        ),
     )
     which = rescore.add_mutually_exclusive_group()
-    which.add_argument("--track", metavar="T")
-    which.add_argument("--all", action="store_true")
-    rescore.add_argument("--force", action="store_true", help="re-score even entries that are current")
+    which.add_argument("--track", metavar="T", help="only this track")
+    which.add_argument("--all", action="store_true", help="every track")
+    rescore.add_argument(
+        "--force", action="store_true", help="re-score every scored entry, also those that are current"
+    )
     rescore.set_defaults(handler=run_rescore)

@@ -19,6 +19,7 @@ from app.benchmarks.repository import BenchmarkRepository
 from app.core import storage
 from app.core.queue import TaskBuffer
 from app.core.settings import Settings
+from app.leaderboard.repository import RANKED_STATUSES
 from app.models import (
     ACTIVE_STATUSES,
     Benchmark,
@@ -228,8 +229,14 @@ def get_managed(db: Session, submission_id: int, user: User) -> Submission:
 
 
 def publish(db: Session, submission_id: int, user: User, *, now: datetime | None = None) -> Submission:
+    """Make a scored submission public. One being re-scored (queued/running/failed again, with
+    results from before) can be published too: the leaderboard ranks it on those results."""
     submission = get_managed(db, submission_id, user)
-    if submission.status != SubmissionStatus.SCORED:
+    rescoring = (
+        submission.status in RANKED_STATUSES
+        and SubmissionRepository(db).latest_aggregate(submission.id) is not None
+    )
+    if submission.status != SubmissionStatus.SCORED and not rescoring:
         raise InvalidTransition(
             f"submission {submission_id} is {submission.status}; only scored submissions can be published"
         )

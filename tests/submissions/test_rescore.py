@@ -113,3 +113,26 @@ def test_forced_rescore_requeues_scored_and_failed_but_not_rejected_cancelled_or
         "failed": SubmissionStatus.QUEUED,
     }
     assert (subs["scored"].attempts, subs["failed"].attempts) == (0, 0)
+
+
+def test_an_entry_being_rescored_can_still_be_published_a_rejected_one_cannot(tiny: Session) -> None:
+    from app.leaderboard.service import leaderboard
+    from app.submissions.exceptions import InvalidTransition
+    from app.submissions.service import publish
+
+    db = tiny
+    subs = one_of_each(db)
+    user = subs["scored"].user
+    assert request_rescore(db, TaskBuffer(), force=True) == [subs["scored"].id, subs["failed"].id]
+    db.commit()
+    assert publish(db, subs["scored"].id, user).published is True
+    db.commit()
+    board = leaderboard(db, "odometry")
+    assert [(e["submission_id"], e["status"], e["rescoring"]) for e in board["entries"]] == [
+        (subs["scored"].id, "queued", True)
+    ]
+    with pytest.raises(InvalidTransition, match="only scored submissions can be published"):
+        publish(db, subs["failed"].id, user)  # queued again, but it never had results
+    with pytest.raises(InvalidTransition, match="is rejected"):
+        publish(db, subs["rejected"].id, user)
+    db.rollback()
