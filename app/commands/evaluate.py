@@ -312,6 +312,11 @@ def format_evaluation(evaluation: TrajectoryEvaluation, *, ref_name: str, est_na
         f"({o.association.value}, max diff {o.max_diff_s:g} s, offset {o.offset_s:g} s)",
         f"  alignment   {a.method.value}: scale {a.scale:.6f}, yaw {yaw_deg:.3f} deg, "
         f"tilt {tilt_deg:.3f} deg, translation {t} m",
+        *(
+            [f"  z tilt      median {a.z_tilt_median_deg:.3f} deg (up axis: reference vs aligned)"]
+            if a.z_tilt_median_deg is not None
+            else []
+        ),
         f"  length      ref {e.length_ref_m:.3f} m : est {e.length_est_m:.3f} m",
         "",
         f"  {'':22}{'rmse':>10}{'mean':>10}{'median':>10}{'std':>10}{'min':>10}{'max':>10}{'n':>9}",

@@ -17,8 +17,13 @@ Two checks turn fits that would give meaningless numbers into `AlignmentError`s:
   across it (a 20 m corridor with 5 cm noise fits a ~20° spurious roll), so the second singular
   value of the centred positions must reach `NEAR_COLLINEAR_RATIO` of the first.
 - posyaw on frames that are not both gravity-aligned (e.g. a VO estimate in its first camera frame,
-  z forward): a rotation about z cannot undo a tilt, so the median angle between the reference's and
-  the aligned estimate's body z axes must stay below `POSYAW_MAX_TILT_DEG`.
+  z forward): a rotation about z cannot undo a tilt, so the median tilt of the per-pose world
+  misalignment `R_ref,i (R R_est,i)ᵀ` must stay below `POSYAW_MAX_TILT_DEG`. That is the angle
+  between the world's up direction seen from the reference body, `R_ref,iᵀ e_z`, and from the
+  aligned estimate body, `(R R_est,i)ᵀ e_z`. Unlike the angle between the body z axes
+  (`R_ref,i e_z` vs `R R_est,i e_z`, the same for z-up bodies) it does not depend on the body
+  convention: for camera poses (z forward) a world tilted about the direction of travel leaves the
+  forward axes nearly parallel, while the up direction seen from the camera turns by the full tilt.
 """
 
 from __future__ import annotations
@@ -39,8 +44,8 @@ straight corridor (std 5.8 m along) with 5 cm noise has a ratio of 0.9 %; a loop
 its legs, 8 %."""
 
 POSYAW_MAX_TILT_DEG = 30.0
-"""posyaw: median angle (deg) between R_ref,i e_z and R R_est,i e_z above this means the two worlds
-are not both gravity-aligned. Roll / pitch errors and drift of a real estimate stay far below it;
+"""posyaw: a median tilt (deg, see `z_tilt_deg`) above this means the two worlds are not both
+gravity-aligned. Roll / pitch errors and drift of a real estimate stay far below it;
 an estimate expressed in a camera frame (z forward) is tilted by ~90°."""
 
 
@@ -59,8 +64,8 @@ class AlignmentResult:
     rotation: FloatArray
     translation: FloatArray
     z_tilt_median_deg: float | None = None
-    """Median angle (deg) between the reference's and the aligned estimate's body z axes over the
-    matched poses; None when orientations were not given (or for `none`)."""
+    """Median over the matched poses of `z_tilt_deg` (deg): how far the aligned estimate's world is
+    tilted from the reference's; None when orientations were not given (or for `none`)."""
 
     def __post_init__(self) -> None:
         _readonly(self.rotation, self.translation)
@@ -117,22 +122,29 @@ def _check_spread(points: FloatArray, name: str, method: Alignment, planar: bool
         )
 
 
-def _z_axis(quat_xyzw: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(N, 4) unit quaternions (x, y, z, w) -> the components of R e_z (third column), (N,) each."""
+def _rows(quat_xyzw: FloatArray) -> tuple[tuple[FloatArray, FloatArray, FloatArray], ...]:
+    """(N, 4) unit quaternions (x, y, z, w) -> the three rows of their rotation matrices, each as
+    three (N,) component arrays."""
     x, y, z, w = quat_xyzw.T
-    return 2.0 * (x * z + y * w), 2.0 * (y * z - x * w), 1.0 - 2.0 * (x * x + y * y)
+    return (
+        (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)),
+        (2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)),
+        (2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)),
+    )
 
 
 def z_tilt_deg(rotation: FloatArray, ref_quat_xyzw: FloatArray, est_quat_xyzw: FloatArray) -> FloatArray:
-    """(N,) angle (deg) between R_ref,i e_z and R R_est,i e_z for (N, 4) matched orientations, as
-    atan2(|a × b|, a · b) (accurate for small and large angles). Component arrays, no stacking:
-    this runs on every matched pose of a posyaw evaluation."""
-    ax, ay, az = _z_axis(ref_quat_xyzw)
-    ex, ey, ez = _z_axis(est_quat_xyzw)
-    r = rotation
-    bx = r[0, 0] * ex + r[0, 1] * ey + r[0, 2] * ez
-    by = r[1, 0] * ex + r[1, 1] * ey + r[1, 2] * ez
-    bz = r[2, 0] * ex + r[2, 1] * ey + r[2, 2] * ez
+    """(N,) tilt (deg) of the world misalignment `R_ref,i (R R_est,i)ᵀ` for (N, 4) matched
+    orientations: the angle between the up direction seen from each body, `a = R_ref,iᵀ e_z` (the
+    third row of R_ref,i) and `b = R_est,iᵀ Rᵀ e_z`, as atan2(|a × b|, a · b) (accurate at small and
+    large angles). Component arrays, no stacking: this runs on every pose of a posyaw evaluation."""
+    ax, ay, az = _rows(ref_quat_xyzw)[2]
+    r0, r1, r2 = (float(v) for v in rotation[2])  # Rᵀ e_z
+    est_rows = _rows(est_quat_xyzw)
+    if r0 == 0.0 and r1 == 0.0:  # posyaw: R e_z = e_z, b is the third row of R_est,i
+        bx, by, bz = (r2 * c for c in est_rows[2])
+    else:
+        bx, by, bz = (r0 * est_rows[0][k] + r1 * est_rows[1][k] + r2 * est_rows[2][k] for k in range(3))
     cx, cy, cz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
     sin = np.sqrt(cx * cx + cy * cy + cz * cz)
     cos = ax * bx + ay * by + az * bz

@@ -36,6 +36,8 @@ def test_evaluate_prints_a_table(pair: tuple[Path, Path], capsys: pytest.Capture
     assert code == 0 and err == ""
     assert "ATE trans (m)" in out and "RPE rot (deg)" in out and "drift length (m)" in out
     assert "posyaw" in out and "900 pairs, coverage 100.0 %" in out
+    tilt = json.loads(run(["evaluate", str(pair[0]), str(pair[1]), "--json"], capsys)[1])["alignment"]
+    assert f"  z tilt      median {tilt['z_tilt_median_deg']:.3f} deg (up axis: reference vs aligned)" in out
 
 
 def test_evaluate_json_equals_the_library_result(

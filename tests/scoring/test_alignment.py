@@ -244,3 +244,23 @@ def test_a_corridor_loop_and_a_random_cloud_are_not_collinear(method: str) -> No
     result = fit_alignment(method, loop, R.inv().apply(loop - [1.0, 2.0, 0.0]))
     np.testing.assert_allclose(result.rotation, R.as_matrix(), atol=1e-12)
     fit_alignment(method, cloud(30, 3), cloud(30, 4))
+
+
+def test_posyaw_tilt_check_does_not_depend_on_the_body_convention() -> None:
+    # Camera poses (z forward, y down) driving along x; the estimate's world is the reference's
+    # tilted by 90° about x, the direction of travel: the forward axes stay parallel, so comparing
+    # body z axes would see ~0°, while the worlds differ by 90°.
+    n = 200
+    ref_p = np.stack([np.linspace(0.0, 20.0, n), np.sin(np.linspace(0.0, 6.0, n)), np.zeros(n)], axis=1)
+    cam = Rotation.from_matrix([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])  # columns: x, y, z
+    ref_q = (Rotation.from_rotvec(np.outer(np.linspace(-0.1, 0.1, n), [0.0, 0.0, 1.0])) * cam).as_quat()
+    W = Rotation.from_euler("x", 90.0, degrees=True)
+    est_p, est_q = W.apply(ref_p), (W * Rotation.from_quat(ref_q)).as_quat()
+    tilt = z_tilt_deg(np.eye(3), ref_q, est_q)
+    np.testing.assert_allclose(tilt, 90.0, atol=1e-9)
+    with pytest.raises(AlignmentError, match=r"tilted by a median 90\.0°"):
+        fit_alignment("posyaw", ref_p, est_p, ref_q, est_q)
+    # the same data in a gravity-aligned estimate world passes with 0°
+    assert fit_alignment("posyaw", ref_p, ref_p + 1.0, ref_q, ref_q).z_tilt_median_deg == pytest.approx(
+        0, abs=1e-9
+    )
