@@ -62,6 +62,8 @@ class LeaderboardRepository:
                     func.max(case((current, AggregateResult.id))), func.max(AggregateResult.id)
                 ).label("aggregate_id"),
             )
+            .join(Submission, Submission.id == AggregateResult.submission_id)
+            .where(Submission.track_id == track_id)
             .group_by(AggregateResult.submission_id)
             .subquery()
         )
