@@ -207,7 +207,7 @@ def smooth_process(
     """
     a = float(np.exp(-GT_GRID_M / length_m))
     burn = int(np.ceil(10.0 * length_m / GT_GRID_M))
-    count = int(np.ceil(float(progress_m[-1]) / GT_GRID_M)) + 2 if len(progress_m) else 2
+    count = int(np.ceil(float(progress_m.max()) / GT_GRID_M)) + 2 if len(progress_m) else 2
     white = rng.normal(0.0, 1.0, (burn + count, dims))
     once = lfilter([1.0], [1.0, -a], white, axis=0)
     twice = lfilter([1.0], [1.0, -a], once, axis=0)[burn:]
