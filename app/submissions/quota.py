@@ -30,6 +30,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime, timedelta
+from typing import Literal
 
 from sqlalchemy import ColumnElement, and_, func, or_, select
 from sqlalchemy.orm import Session, aliased
@@ -124,7 +125,7 @@ def _outcome_before_first_rescore(kinds: Sequence[str]) -> ColumnElement[bool]:
     )
 
 
-def charged(quota: str) -> ColumnElement[bool]:
+def charged(quota: Literal["normal", "rejected"]) -> ColumnElement[bool]:
     """Whether a submission row counts against the user's `normal` or `rejected` quota (module
     docstring): its status if it was never re-scored, else its outcome before the first re-score."""
     never_rescored = _first_rescore_id().is_(None)
@@ -141,7 +142,9 @@ def charged(quota: str) -> ColumnElement[bool]:
     raise ValueError(f"quota must be 'normal' or 'rejected', not {quota!r}")
 
 
-def _charged_times(db: Session, user: User, track: Track, since: datetime, quota: str) -> list[datetime]:
+def _charged_times(
+    db: Session, user: User, track: Track, since: datetime, quota: Literal["normal", "rejected"]
+) -> list[datetime]:
     """Upload times (ascending, UTC) of the user's submissions to `track` after `since` that count
     against `quota`."""
     return list(
