@@ -75,6 +75,8 @@ class EvaluationOptions:
 
     `max_diff_s` and `offset_s` are seconds (offset is added to the estimate's timestamps before
     association); `rpe_delta` is in `rpe_unit`; `drift_lengths_m` are segment lengths in metres.
+    Values are bounded (`MAX_OFFSET_S`, `MAX_MAX_DIFF_S`, `MAX_RPE_DELTA`, `MIN_RPE_DELTA_S`,
+    `MAX_DRIFT_LENGTH_M`) so that no setting can overflow int64 nanoseconds.
     """
 
     align: Alignment = Alignment.POSYAW
