@@ -19,6 +19,7 @@ from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO, TypeVar
 
+from app.commands.arguments import finite_float
 from app.core.errors import UserError
 
 # stdlib-only module (no numpy): the option bounds are shared with EvaluationOptions
@@ -59,25 +60,15 @@ def _drift_lengths(text: str) -> tuple[float, ...]:
     return values
 
 
-def _finite_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return value
-
-
 def _offset(text: str) -> float:
-    value = _finite_float(text)
+    value = finite_float(text)
     if abs(value) > MAX_OFFSET_S:
         raise argparse.ArgumentTypeError(f"must be within ±{MAX_OFFSET_S:g} s, got {text!r}")
     return value
 
 
 def _max_diff(text: str) -> float:
-    value = _finite_float(text)
+    value = finite_float(text)
     if not (0.0 <= value <= MAX_MAX_DIFF_S):
         raise argparse.ArgumentTypeError(f"must be in [0, {MAX_MAX_DIFF_S:g}] s, got {text!r}")
     return value
@@ -85,7 +76,7 @@ def _max_diff(text: str) -> float:
 
 def _rpe_delta(text: str) -> float:
     """(0, 1e7] here; whole frames and >= 1 ns are checked with the unit (EvaluationOptions)."""
-    value = _finite_float(text)
+    value = finite_float(text)
     if not (0.0 < value <= MAX_RPE_DELTA):
         raise argparse.ArgumentTypeError(f"must be in (0, {MAX_RPE_DELTA:g}], got {text!r}")
     return value

@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from app.commands.arguments import finite_float
 from app.core.errors import UserError
 
 if TYPE_CHECKING:
@@ -31,18 +31,8 @@ MIN_INTERVAL_M = 0.01
 spacing; smaller values only make the histogram huge."""
 
 
-def _finite_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return value
-
-
 def _interval_m(text: str) -> float:
-    value = _finite_float(text)
+    value = finite_float(text)
     if value < MIN_INTERVAL_M:
         raise argparse.ArgumentTypeError(
             f"the s_PRF bin length must be at least {MIN_INTERVAL_M:g} m, got {text!r}"
@@ -51,7 +41,7 @@ def _interval_m(text: str) -> float:
 
 
 def _gravity_deg(text: str) -> float:
-    value = _finite_float(text)
+    value = finite_float(text)
     if not 0.0 < value < 180.0:
         raise argparse.ArgumentTypeError(
             f"the gravity threshold must be strictly between 0 and 180 degrees, got {text!r}"

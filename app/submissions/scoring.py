@@ -252,6 +252,29 @@ def _check_answers_query_frames(
     )
 
 
+def _session_result(
+    submission: Submission,
+    session_id: int,
+    gt_version_id: int,
+    *,
+    error: str | None = None,
+    metrics: dict[str, Any] | None = None,
+    series_file_id: int | None = None,
+) -> SessionResult:
+    """One session's row for the current scorer version: its metrics, or the reason it failed."""
+    return SessionResult(
+        submission_id=submission.id,
+        session_id=session_id,
+        gt_version_id=gt_version_id,
+        scorer_version=SCORER_VERSION,
+        ok=error is None,
+        error=error,
+        metrics=metrics or {},
+        series_file_id=series_file_id,
+        created_at=utcnow(),
+    )
+
+
 def _public_reason(exc: ScoringError, estimate: Trajectory, spec: Any) -> str:
     """Why a session could not be scored, in words that reveal nothing hidden.
 
@@ -477,30 +500,11 @@ def score_submission(
         except ScoringError as exc:
             reason = f"{item.member}: {_public_reason(exc, item.trajectory, spec)}"
             failures.append(reason)
-            db.add(
-                SessionResult(
-                    submission_id=submission.id,
-                    session_id=session.id,
-                    gt_version_id=version.id,
-                    scorer_version=SCORER_VERSION,
-                    ok=False,
-                    error=reason,
-                    metrics={},
-                    created_at=utcnow(),
-                )
-            )
+            db.add(_session_result(submission, session.id, version.id, error=reason))
             continue
         db.add(
-            SessionResult(
-                submission_id=submission.id,
-                session_id=session.id,
-                gt_version_id=version.id,
-                scorer_version=SCORER_VERSION,
-                ok=True,
-                error=None,
-                metrics=_json_safe(metrics),
-                series_file_id=series_id,
-                created_at=utcnow(),
+            _session_result(
+                submission, session.id, version.id, metrics=_json_safe(metrics), series_file_id=series_id
             )
         )
         sessions_ok.append((item, result))
