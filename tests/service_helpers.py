@@ -90,8 +90,15 @@ def circle_trajectory(
     return Trajectory.from_poses(t_ns, poses)
 
 
-def write_tiny_benchmark(root: Path, *, gt_phase: float = 0.0, rules: dict[str, Any] | None = None) -> Path:
-    """A valid benchmark folder at `root`; `gt_phase` changes the ground truth (a new GT version)."""
+def write_tiny_benchmark(
+    root: Path,
+    *,
+    gt_phase: float = 0.0,
+    rules: dict[str, Any] | None = None,
+    place_recognition: dict[str, Any] | None = None,
+) -> Path:
+    """A valid benchmark folder at `root`; `gt_phase` changes the ground truth (a new GT version);
+    `place_recognition` sets the place-recognition track's protocol (e.g. its reference)."""
     spec = {
         "name": "tiny",
         "version": "1",
@@ -103,7 +110,11 @@ def write_tiny_benchmark(root: Path, *, gt_phase: float = 0.0, rules: dict[str, 
         "tracks": [
             {"name": "odometry", "kind": "odometry"},
             {"name": "mapping", "kind": "mapping"},
-            {"name": "place-recognition", "kind": "place-recognition"},
+            {
+                "name": "place-recognition",
+                "kind": "place-recognition",
+                **({"place_recognition": place_recognition} if place_recognition else {}),
+            },
         ],
         "rules": rules
         or {"max_per_day": 50, "max_per_month": 100, "min_gap_s": 0.0, "max_rejected_per_day": 20},
@@ -119,8 +130,11 @@ def write_tiny_benchmark(root: Path, *, gt_phase: float = 0.0, rules: dict[str, 
         (folder / "image_timestamps.txt").write_text("".join(f"{t}\n" for t in t_ns), encoding="utf-8")
         gt = groundtruth(index, gt_phase)
         (folder / "groundtruth.txt").write_text(format_trajectory(gt, "tum"), encoding="utf-8")
+        # Wheel odometry as DESIGN §3.2 stores it, T_C(t0)C: the z-up circle is its pose in the
+        # pseudo-camera frame at t0 (T_Cp0_C, as the authors' files), moved into C(t0) by T_C_Cp.
         odo = circle_trajectory(t_ns, phase=0.0, scale=1.02)
-        (folder / "odometry.txt").write_text(format_trajectory(odo, "tum"), encoding="utf-8")
+        odo_c0 = Trajectory.from_poses(t_ns, T_C_CP @ odo.poses())
+        (folder / "odometry.txt").write_text(format_trajectory(odo_c0, "tum"), encoding="utf-8")
     return root
 
 

@@ -283,3 +283,24 @@ def test_two_localizations_answering_one_query_frame_are_rejected(tiny: Session)
     assert outcome.error is not None
     assert outcome.error.startswith(f"{session_to_filename(TEST_SESSIONS[0])}:2: ")
     assert "answers the same query frame as the one before it" in outcome.error
+
+
+def test_a_place_recognition_track_against_wheel_odometry_scores_in_its_gravity_aligned_frame(
+    db: Session, tmp_path: Path
+) -> None:
+    # odometry.txt is T_C(t0)C (z forward); the server re-expresses it as T_Cp0_C (z up) before
+    # the gravity check. Scored against the raw file every localization would fail that check.
+    load_tiny(db, tmp_path / "bench", place_recognition={"reference": "odometry"})
+    content = zip_archive(
+        {
+            session_to_filename(name): "\n".join(estimate_text(i + 1, scale=1.0).splitlines()[::20])
+            for i, name in enumerate(TEST_SESSIONS)
+        }
+    )
+    sub = submit(db, make_user(db), content, track="place-recognition")
+    outcome = score_submission(db, sub.id, worker_id="w1")
+    db.commit()
+    assert outcome.action == "scored", outcome.error
+    aggregate = db.scalars(select(AggregateResult)).one()
+    assert aggregate.complete and aggregate.metrics["n_p"] == 20
+    assert aggregate.metrics["n_fp"] == 0.0
