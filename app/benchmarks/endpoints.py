@@ -5,8 +5,8 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from app.benchmarks.repository import BenchmarkRepository
-from app.benchmarks.schema import RANK_METRICS
 from app.benchmarks.schemas import BenchmarkRead, SessionRead, TrackRead
+from app.benchmarks.spec import RANK_METRICS
 from app.core.deps import SessionDep
 from app.scoring import SCORER_VERSION
 from app.submissions.service import current_benchmark

@@ -25,7 +25,7 @@ from app.benchmarks.folder import (
     read_benchmark,
     session_dir,
 )
-from app.benchmarks.schema import BENCHMARK_FILE, CALIBRATION_FILE, Split, dump_yaml_model
+from app.benchmarks.spec import BENCHMARK_FILE, CALIBRATION_FILE, Split, dump_yaml_model
 
 
 @dataclass(frozen=True)

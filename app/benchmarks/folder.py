@@ -33,7 +33,7 @@ from app.benchmarks.errors import (
     MissingBenchmarkFile,
     UnknownSession,
 )
-from app.benchmarks.schema import (
+from app.benchmarks.spec import (
     BENCHMARK_FILE,
     CALIBRATION_FILE,
     BenchmarkSpec,

@@ -64,7 +64,7 @@ from app.benchmarks.folder import (
 from app.benchmarks.generate.calibration import nominal_calibration
 from app.benchmarks.generate.presets import KNOWN_MAPPING
 from app.benchmarks.naming import STAMP_PATTERN, session_name
-from app.benchmarks.schema import (
+from app.benchmarks.spec import (
     BENCHMARK_FILE,
     CALIBRATION_FILE,
     DEFAULT_ALIGNMENT,

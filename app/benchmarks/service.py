@@ -20,7 +20,7 @@ from sqlalchemy.orm import Session
 from app.benchmarks.errors import BenchmarkError
 from app.benchmarks.folder import BenchmarkFolder
 from app.benchmarks.repository import BenchmarkRepository
-from app.benchmarks.schema import BenchmarkSpec, TrackKind, TrackSpec
+from app.benchmarks.spec import BenchmarkSpec, TrackKind, TrackSpec
 from app.core import storage
 from app.models import (
     Benchmark,

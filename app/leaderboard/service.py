@@ -23,7 +23,7 @@ from sqlalchemy.orm import Session
 
 from app.benchmarks import service as benchmarks
 from app.benchmarks.repository import BenchmarkRepository
-from app.benchmarks.schema import RANK_METRICS, TrackKind
+from app.benchmarks.spec import RANK_METRICS, TrackKind
 from app.leaderboard.repository import LeaderboardRepository
 from app.models import ACTIVE_STATUSES, User, utcnow
 from app.scoring import SCORER_VERSION

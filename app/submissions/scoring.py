@@ -41,7 +41,7 @@ from sqlalchemy.orm import Session
 
 from app.benchmarks import service as benchmarks
 from app.benchmarks.repository import BenchmarkRepository
-from app.benchmarks.schema import TrackKind
+from app.benchmarks.spec import TrackKind
 from app.core import storage
 from app.core.db import lock_for_write
 from app.core.settings import Settings, get_settings

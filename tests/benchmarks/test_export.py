@@ -10,7 +10,7 @@ import pytest
 from app.benchmarks.errors import BenchmarkError, HiddenGroundTruth
 from app.benchmarks.export import export_public
 from app.benchmarks.folder import BenchmarkFolder, read_benchmark
-from app.benchmarks.schema import Split
+from app.benchmarks.spec import Split
 from app.cli import main
 
 NUMBER = re.compile(rb"-?\d+\.\d+(?:e-?\d+)?")

@@ -21,7 +21,7 @@ from app.benchmarks.generate.motion import simulate_motion
 from app.benchmarks.generate.odometry import EncoderLog, integrate_wheel_odometry
 from app.benchmarks.generate.presets import KNOWN_SESSIONS, TABLE_I
 from app.benchmarks.naming import filename_to_session
-from app.benchmarks.schema import Role, Split, TrackKind
+from app.benchmarks.spec import Role, Split, TrackKind
 from app.scoring.evaluation import evaluate_trajectory, pool_evaluations
 from app.scoring.formats import parse_trajectory
 from app.scoring.options import Alignment, EvaluationOptions

@@ -13,7 +13,7 @@ from app.benchmarks.generate import simulate_session
 from app.benchmarks.generate.floorplan import FloorPlanShape, build_floor_plan
 from app.benchmarks.generate.generator import SimulatedSession
 from app.benchmarks.generate.presets import SessionPlan
-from app.benchmarks.schema import Role, Split
+from app.benchmarks.spec import Role, Split
 from app.scoring.geometry import R_C_CP, T_C_CP
 from app.scoring.placerec import evaluate_place_recognition, odometry_reference
 from app.scoring.trajectory import Trajectory

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from app.benchmarks.generate.odometry import WheelGeometry
-from app.benchmarks.schema import CalibrationSpec, CameraSpec, ImuSpec, WheelSpec, matrix4
+from app.benchmarks.spec import CalibrationSpec, CameraSpec, ImuSpec, WheelSpec, matrix4
 from app.scoring.geometry import R_C_CP, T_C_CP
 
 G = 9.80665

@@ -62,7 +62,7 @@ from app.benchmarks.generate.odometry import (
     wheel_odometry_camera_poses,
 )
 from app.benchmarks.generate.presets import BenchmarkPlan, SessionPlan, plan_benchmark
-from app.benchmarks.schema import (
+from app.benchmarks.spec import (
     BENCHMARK_FILE,
     CALIBRATION_FILE,
     DEFAULT_ALIGNMENT,

@@ -37,7 +37,7 @@ import numpy as np
 
 from app.benchmarks.generate.floorplan import FloorPlanShape
 from app.benchmarks.naming import STAMP_FORMAT, session_name
-from app.benchmarks.schema import Role, Split
+from app.benchmarks.spec import Role, Split
 
 PRESETS = ("demo", "paper")
 

@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from app.benchmarks.errors import InvalidBenchmarkFile, UnknownTrack
-from app.benchmarks.schema import (
+from app.benchmarks.spec import (
     BenchmarkSpec,
     CalibrationSpec,
     Split,
