@@ -11,14 +11,13 @@ from pathlib import Path
 
 import pytest
 
+from app.core.broker import filesystem_broker_dir, filesystem_transport_options
 from app.core.errors import UserError
 from app.embedded import (
     EmbeddedConfig,
     State,
     Supervisor,
     child_environment,
-    filesystem_broker_dir,
-    filesystem_transport_options,
     find_baselines,
     prune_processed,
     secret_key,

@@ -32,8 +32,8 @@ from typing import Any
 from celery import Celery
 from celery.signals import worker_process_init, worker_process_shutdown
 
+from app.core.broker import filesystem_transport_options
 from app.core.settings import Settings, get_settings
-from app.embedded import filesystem_transport_options
 from worker import tasks
 from worker.runtime import process_database
 from worker.tasks import SWEEP_TASK
@@ -56,7 +56,7 @@ def time_limits_s(settings: Settings) -> tuple[float, float, float]:
 
 def broker_transport_options(settings: Settings) -> dict[str, Any]:
     """Transport options for `settings.broker_url`; the filesystem ones are shared with the API's
-    sender (`app.embedded.filesystem_transport_options`)."""
+    sender (`app.core.broker.filesystem_transport_options`)."""
     filesystem = filesystem_transport_options(settings.broker_url)
     if filesystem is not None:
         return filesystem

@@ -18,6 +18,8 @@ from typing import Any
 
 from celery import Celery
 
+from app.core.broker import filesystem_transport_options
+
 SCORE_SUBMISSION_TASK = "scoring.score_submission"
 
 log = logging.getLogger(__name__)
@@ -45,9 +47,7 @@ class TaskQueue:
                     broker_connection_timeout=5,
                 )
                 # Embedded default: kombu's filesystem transport needs its folders (shared with the
-                # workers, see app.embedded); None for Redis and other brokers.
-                from app.embedded import filesystem_transport_options
-
+                # workers, see app.core.broker); None for Redis and other brokers.
                 transport_options = filesystem_transport_options(self.broker_url)
                 if transport_options is not None:
                     app.conf.broker_transport_options = transport_options
