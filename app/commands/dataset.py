@@ -46,7 +46,7 @@ def run_generate(args: argparse.Namespace) -> int:
 
 
 def run_import_drive(args: argparse.Namespace) -> int:
-    from app.benchmarks.importer import import_drive
+    from app.benchmarks.importers import import_drive
 
     report = import_drive(args.raw, args.out)
     print(f"wrote {report.root}: {report.sessions} sessions of {report.locations} locations")
@@ -94,7 +94,7 @@ def _add_import_drive(sub: Any) -> None:
         description=(
             "Read a folder of DRIVE downloads (per session *_T_Wl_C.txt lidar reference, *_T_Cp0_C.txt "
             "encoder reference, the calibration yaml and, where present, the ROS1 bag) and write a "
-            "benchmark folder OUT. See app/benchmarks/importer.py for the file-name rules."
+            "benchmark folder OUT. See app/benchmarks/importers/drive.py for the file-name rules."
         ),
     )
     parser.add_argument("raw", type=Path, metavar="RAW", help="folder with the downloaded files")

@@ -17,7 +17,7 @@ from app.benchmarks.folder import read_benchmark
 from app.benchmarks.generate import simulate_session
 from app.benchmarks.generate.floorplan import FloorPlanShape, build_floor_plan
 from app.benchmarks.generate.presets import SessionPlan
-from app.benchmarks.importer import detect_time_unit, import_drive, location_of, read_pose_file
+from app.benchmarks.importers import detect_time_unit, import_drive, location_of, read_pose_file
 from app.benchmarks.spec import Role, Split
 from app.cli import main
 from app.scoring.geometry import T_C_CP
