@@ -33,10 +33,10 @@ from celery import Celery
 from celery.signals import worker_process_init, worker_process_shutdown
 
 from app.core.broker import filesystem_transport_options
+from app.core.queue import SWEEP_SUBMISSIONS_TASK
 from app.core.settings import Settings, get_settings
 from worker import tasks
 from worker.runtime import process_database
-from worker.tasks import SWEEP_TASK
 
 logger = logging.getLogger(__name__)
 
@@ -88,7 +88,7 @@ def celery_config(settings: Settings) -> dict[str, Any]:
         "worker_send_task_events": False,
         "worker_hijack_root_logger": False,
         "beat_schedule": {
-            "sweep-submissions": {"task": SWEEP_TASK, "schedule": sweep_interval_s},
+            "sweep-submissions": {"task": SWEEP_SUBMISSIONS_TASK, "schedule": sweep_interval_s},
         },
     }
 

@@ -26,6 +26,7 @@ from datetime import UTC, datetime
 from typing import Any
 
 from app.core.db import Database
+from app.core.queue import SCORE_SUBMISSION_TASK, TaskQueue
 from app.core.settings import Settings, get_settings
 
 logger = logging.getLogger("worker.sweeper")
@@ -113,11 +114,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"--interval {args.interval}: must be positive")
     logging.basicConfig(level=logging.INFO, format="[%(asctime)s: %(levelname)s/sweeper] %(message)s")
 
-    from worker.celery_app import create_celery_app
-    from worker.tasks import SCORE_TASK
-
     settings = get_settings()
-    celery = create_celery_app(settings)
+    # The API's queue client, not the worker app: the sweeper only sends (worker imports run
+    # celery_app → tasks → sweeper, never back), and building the worker app here would be a second one.
+    queue = TaskQueue(settings.broker_url)
     database = Database(settings.database_url, echo=settings.sql_echo)
     stop = threading.Event()
 
@@ -128,7 +128,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGINT, request_stop)
 
     def send(submission_id: int) -> None:
-        celery.send_task(SCORE_TASK, args=[submission_id])
+        queue.send(SCORE_SUBMISSION_TASK, [submission_id])
 
     logger.info(
         "sweeper started (every %.1f s, lease %.0f s, %d attempts)",
@@ -140,7 +140,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return run_loop(database, settings, send, interval_s=args.interval, stop=stop, once=args.once)
     finally:
         database.dispose()
-        celery.close()
+        queue.close()
 
 
 if __name__ == "__main__":

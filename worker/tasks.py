@@ -29,16 +29,16 @@ from celery import Celery, Task
 from sqlalchemy.orm import Session
 
 from app.core.db import lock_for_write
+from app.core.queue import SCORE_SUBMISSION_TASK as SCORE_TASK
+from app.core.queue import SWEEP_SUBMISSIONS_TASK as SWEEP_TASK
 from app.core.settings import Settings
 from app.models import SubmissionStatus
 from app.submissions.repository import SubmissionRepository
 from app.submissions.scoring import claim_submission, score_submission
 from worker.runtime import process_database
+from worker.sweeper import sweep_once
 
 logger = logging.getLogger(__name__)
-
-SCORE_TASK = "scoring.score_submission"
-SWEEP_TASK = "submissions.sweep"
 
 #: Retry schedule for transient faults: attempt k waits uniform(0.5, 1) * min(CAP, BASE * 2**k) s.
 RETRY_BASE_S = 1.0
@@ -164,8 +164,6 @@ def _outcome_summary(outcome: Any) -> dict[str, Any]:
 
 def run_sweep(settings: Settings, send_task: Any) -> dict[str, Any]:
     """One sweeper pass; see `worker.sweeper.sweep_once`."""
-    from worker.sweeper import sweep_once
-
     report = sweep_once(process_database.get(settings), settings, send_task)
     return report.to_dict()
 

@@ -7,6 +7,9 @@ finds `queued` submissions whose `last_sent_at` is too old.
 
 Messages go to Celery's default queue ("celery") with the JSON serializer; the worker app must use
 the same broker URL. Task: "scoring.score_submission", args [submission_id: int].
+
+The task names are defined here, once: the API sends by name (it never imports `worker/`) and
+`worker.tasks` registers its tasks under these names.
 """
 
 from __future__ import annotations
@@ -20,7 +23,10 @@ from celery import Celery
 
 from app.core.broker import filesystem_transport_options
 
+#: Scores one submission; args [submission_id]. Sent by the API, re-sent by the sweeper.
 SCORE_SUBMISSION_TASK = "scoring.score_submission"
+#: One sweeper pass (`worker.sweeper.sweep_once`); no args. Scheduled by Celery beat.
+SWEEP_SUBMISSIONS_TASK = "submissions.sweep"
 
 log = logging.getLogger(__name__)
 
