@@ -31,8 +31,7 @@ from app.benchmarks.naming import LOCATION_RE, STAMP_FORMAT, split_session_name
 from app.scoring.geometry import T_C_CP
 
 if TYPE_CHECKING:  # the scorer's option types are built lazily (see TrackSpec)
-    from app.scoring.options import EvaluationOptions
-    from app.scoring.placerec import PlaceRecOptions
+    from app.scoring.options import EvaluationOptions, PlaceRecOptions
 
 FloatArray = NDArray[np.float64]
 
@@ -284,7 +283,7 @@ class TrackSpec(_Model):
 
     def placerec_options(self) -> PlaceRecOptions:
         """The place-recognition options of this track (paper defaults for the model constants)."""
-        from app.scoring.placerec import PlaceRecMode, PlaceRecOptions
+        from app.scoring.options import PlaceRecMode, PlaceRecOptions
 
         params = self.place_recognition
         return PlaceRecOptions(

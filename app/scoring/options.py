@@ -4,14 +4,20 @@ The defaults are the benchmark's protocol (one-to-one association within 20 ms, 
 alignment, RPE over Δ = 2 s on ground-truth separations, KITTI drift lengths). Setting
 `association=NEAREST, max_diff_s=0.01, rpe_pairs=CONSECUTIVE, rpe_pairs_from=EST` reproduces evo's
 `evo_ape` / `evo_rpe` defaults.
+
+Place recognition (DESIGN.md §4.8): `PlaceRecOptions`, the paper's defaults; here rather than in
+`placerec.py` so that the evaluation (`placerec`) and absolute recall (`placerec_recall`) both read
+them without importing each other.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import StrEnum
 
-from app.scoring.errors import ScoringError
+from app.scoring.errors import PlaceRecognitionError, ScoringError
+from app.scoring.placerec_model import DriftModel
 
 
 class Alignment(StrEnum):
@@ -154,3 +160,93 @@ EVO_COMPATIBLE = EvaluationOptions(
     rpe_pairs_from=PairsFrom.EST,
 )
 """evo's defaults for association and RPE pairing (alignment and Δ still to be chosen)."""
+
+
+CHI2_3DOF_0975 = 9.348
+"""Upper critical value of chi-square with 3 degrees of freedom at significance 0.025."""
+
+RECALL_THRESHOLDS: tuple[tuple[float, float], ...] = ((0.25, 2.0), (0.5, 5.0), (5.0, 10.0))
+"""(metres, degrees) of the long-term visual localization benchmark."""
+
+RECALL_MIN_INLIERS = 3
+"""Inlier localizations needed to estimate T_WG for absolute recall: one or two localizations
+define a transform that grades them against themselves, however wrong they are."""
+
+
+class PlaceRecMode(StrEnum):
+    """How the chain test compares the Mahalanobis distance with the gate."""
+
+    PAPER = "paper"  # sqrt(delta^T Sigma^-1 delta) > gate, as the authors do
+    STRICT = "strict"  # delta^T Sigma^-1 delta > gate, the textbook chi-square test
+
+
+@dataclass(frozen=True)
+class PlaceRecOptions:
+    """Options of the place-recognition evaluation; the defaults are the paper's.
+
+    - `interval_m` Δ of s_PRF's bins (m); `gravity_deg` the gravity check's threshold (deg)
+    - `mahalanobis_gate` λ_{3,0.025}; `drift_along_track` a, `drift_cross_track` b
+    - `loc_sigma_xy_m`, `loc_var_theta_rad2`: one localization's covariance diag(σ², σ², var_θ)
+    - `recall_thresholds` ((m, deg), ...); `query_tolerance_s` max |t_loc - t_query| for a
+      localization to answer a query frame (half the 10 Hz image period)
+    - `recall_gate_m`, `recall_gate_deg`: inlier gate of the robust T_WG estimate
+    - `recall_min_inliers`: the minimum consensus, i.e. inlier localizations needed to estimate
+      T_WG (default `RECALL_MIN_INLIERS`); with fewer, every query counts as not localized
+    """
+
+    mode: PlaceRecMode = PlaceRecMode.PAPER
+    interval_m: float = 5.0
+    gravity_deg: float = 15.0
+    mahalanobis_gate: float = CHI2_3DOF_0975
+    drift_along_track: float = 0.03
+    drift_cross_track: float = 0.01
+    loc_sigma_xy_m: float = 0.1
+    loc_var_theta_rad2: float = 0.0076
+    recall_thresholds: tuple[tuple[float, float], ...] = RECALL_THRESHOLDS
+    query_tolerance_s: float = 0.05
+    recall_gate_m: float = 1.0
+    recall_gate_deg: float = 10.0
+    recall_min_inliers: int = RECALL_MIN_INLIERS
+
+    def __post_init__(self) -> None:
+        try:
+            object.__setattr__(self, "mode", PlaceRecMode(self.mode))
+        except ValueError:
+            modes = ", ".join(m.value for m in PlaceRecMode)
+            raise PlaceRecognitionError(f"option mode must be one of {modes}, got {self.mode!r}") from None
+        positive = {
+            "interval_m": self.interval_m,
+            "gravity_deg": self.gravity_deg,
+            "mahalanobis_gate": self.mahalanobis_gate,
+            "loc_sigma_xy_m": self.loc_sigma_xy_m,
+            "loc_var_theta_rad2": self.loc_var_theta_rad2,
+            "recall_gate_m": self.recall_gate_m,
+            "recall_gate_deg": self.recall_gate_deg,
+        }
+        for name, value in positive.items():
+            if not (math.isfinite(value) and value > 0.0):
+                raise PlaceRecognitionError(f"option {name} must be a positive number, got {value!r}")
+        for name, value in {
+            "drift_along_track": self.drift_along_track,
+            "drift_cross_track": self.drift_cross_track,
+            "query_tolerance_s": self.query_tolerance_s,
+        }.items():
+            if not (math.isfinite(value) and value >= 0.0):
+                raise PlaceRecognitionError(f"option {name} must be a non-negative number, got {value!r}")
+        if self.gravity_deg > 180.0:
+            raise PlaceRecognitionError(f"option gravity_deg must be at most 180, got {self.gravity_deg!r}")
+        if isinstance(self.recall_min_inliers, bool) or not isinstance(self.recall_min_inliers, int):
+            raise PlaceRecognitionError(
+                f"option recall_min_inliers must be an integer, got {self.recall_min_inliers!r}"
+            )
+        if self.recall_min_inliers < 1:
+            raise PlaceRecognitionError(
+                f"option recall_min_inliers must be at least 1, got {self.recall_min_inliers!r}"
+            )
+        for pair in self.recall_thresholds:
+            if len(pair) != 2 or not all(math.isfinite(x) and x > 0 for x in pair):
+                raise PlaceRecognitionError(f"recall threshold {pair!r} must be (metres > 0, degrees > 0)")
+
+    @property
+    def drift_model(self) -> DriftModel:
+        return DriftModel(along_track=self.drift_along_track, cross_track=self.drift_cross_track)

@@ -16,7 +16,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from enum import StrEnum
 from typing import Any
 
 import numpy as np
@@ -25,8 +24,14 @@ from numpy.typing import NDArray
 from app.scoring.errors import PlaceRecognitionError
 from app.scoring.geometry import R_C_CP, T_C_CP, quat_to_matrix, se3_from_rt, se3_inverse
 from app.scoring.interpolation import interpolate_se3
+from app.scoring.options import (
+    CHI2_3DOF_0975,
+    RECALL_MIN_INLIERS,
+    RECALL_THRESHOLDS,
+    PlaceRecMode,
+    PlaceRecOptions,
+)
 from app.scoring.placerec_model import (
-    DriftModel,
     authors_yaw_of_matrix,
     interval_covariances,
     reference_steps,
@@ -56,98 +61,9 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
-CHI2_3DOF_0975 = 9.348
-"""Upper critical value of chi-square with 3 degrees of freedom at significance 0.025."""
-
-RECALL_THRESHOLDS: tuple[tuple[float, float], ...] = ((0.25, 2.0), (0.5, 5.0), (5.0, 10.0))
-"""(metres, degrees) of the long-term visual localization benchmark."""
-
 MAX_PRF_BINS = 10_000_000
 """Most s_PRF bins (ceil(L / Δ)) the evaluation builds: 10^7 bins of 5 m are 50 000 km of path, so
 more means a bin length far too small for the path, not a real session."""
-
-RECALL_MIN_INLIERS = 3
-"""Inlier localizations needed to estimate T_WG for absolute recall: one or two localizations
-define a transform that grades them against themselves, however wrong they are."""
-
-
-class PlaceRecMode(StrEnum):
-    """How the chain test compares the Mahalanobis distance with the gate."""
-
-    PAPER = "paper"  # sqrt(delta^T Sigma^-1 delta) > gate, as the authors do
-    STRICT = "strict"  # delta^T Sigma^-1 delta > gate, the textbook chi-square test
-
-
-@dataclass(frozen=True)
-class PlaceRecOptions:
-    """Options of the place-recognition evaluation; the defaults are the paper's.
-
-    - `interval_m` Δ of s_PRF's bins (m); `gravity_deg` the gravity check's threshold (deg)
-    - `mahalanobis_gate` λ_{3,0.025}; `drift_along_track` a, `drift_cross_track` b
-    - `loc_sigma_xy_m`, `loc_var_theta_rad2`: one localization's covariance diag(σ², σ², var_θ)
-    - `recall_thresholds` ((m, deg), ...); `query_tolerance_s` max |t_loc - t_query| for a
-      localization to answer a query frame (half the 10 Hz image period)
-    - `recall_gate_m`, `recall_gate_deg`: inlier gate of the robust T_WG estimate
-    - `recall_min_inliers`: the minimum consensus, i.e. inlier localizations needed to estimate
-      T_WG (default `RECALL_MIN_INLIERS`); with fewer, every query counts as not localized
-    """
-
-    mode: PlaceRecMode = PlaceRecMode.PAPER
-    interval_m: float = 5.0
-    gravity_deg: float = 15.0
-    mahalanobis_gate: float = CHI2_3DOF_0975
-    drift_along_track: float = 0.03
-    drift_cross_track: float = 0.01
-    loc_sigma_xy_m: float = 0.1
-    loc_var_theta_rad2: float = 0.0076
-    recall_thresholds: tuple[tuple[float, float], ...] = RECALL_THRESHOLDS
-    query_tolerance_s: float = 0.05
-    recall_gate_m: float = 1.0
-    recall_gate_deg: float = 10.0
-    recall_min_inliers: int = RECALL_MIN_INLIERS
-
-    def __post_init__(self) -> None:
-        try:
-            object.__setattr__(self, "mode", PlaceRecMode(self.mode))
-        except ValueError:
-            modes = ", ".join(m.value for m in PlaceRecMode)
-            raise PlaceRecognitionError(f"option mode must be one of {modes}, got {self.mode!r}") from None
-        positive = {
-            "interval_m": self.interval_m,
-            "gravity_deg": self.gravity_deg,
-            "mahalanobis_gate": self.mahalanobis_gate,
-            "loc_sigma_xy_m": self.loc_sigma_xy_m,
-            "loc_var_theta_rad2": self.loc_var_theta_rad2,
-            "recall_gate_m": self.recall_gate_m,
-            "recall_gate_deg": self.recall_gate_deg,
-        }
-        for name, value in positive.items():
-            if not (math.isfinite(value) and value > 0.0):
-                raise PlaceRecognitionError(f"option {name} must be a positive number, got {value!r}")
-        for name, value in {
-            "drift_along_track": self.drift_along_track,
-            "drift_cross_track": self.drift_cross_track,
-            "query_tolerance_s": self.query_tolerance_s,
-        }.items():
-            if not (math.isfinite(value) and value >= 0.0):
-                raise PlaceRecognitionError(f"option {name} must be a non-negative number, got {value!r}")
-        if self.gravity_deg > 180.0:
-            raise PlaceRecognitionError(f"option gravity_deg must be at most 180, got {self.gravity_deg!r}")
-        if isinstance(self.recall_min_inliers, bool) or not isinstance(self.recall_min_inliers, int):
-            raise PlaceRecognitionError(
-                f"option recall_min_inliers must be an integer, got {self.recall_min_inliers!r}"
-            )
-        if self.recall_min_inliers < 1:
-            raise PlaceRecognitionError(
-                f"option recall_min_inliers must be at least 1, got {self.recall_min_inliers!r}"
-            )
-        for pair in self.recall_thresholds:
-            if len(pair) != 2 or not all(math.isfinite(x) and x > 0 for x in pair):
-                raise PlaceRecognitionError(f"recall threshold {pair!r} must be (metres > 0, degrees > 0)")
-
-    @property
-    def drift_model(self) -> DriftModel:
-        return DriftModel(along_track=self.drift_along_track, cross_track=self.drift_cross_track)
 
 
 @dataclass(frozen=True, eq=False)

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,9 +39,7 @@ from numpy.typing import NDArray
 from app.scoring.errors import PlaceRecognitionError
 from app.scoring.geometry import rot_z, rotation_angle_deg
 from app.scoring.interpolation import InterpolatedPoses
-
-if TYPE_CHECKING:
-    from app.scoring.placerec import PlaceRecOptions
+from app.scoring.options import PlaceRecOptions
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
