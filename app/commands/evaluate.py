@@ -223,19 +223,10 @@ def _write_plot(evaluation: TrajectoryEvaluation, path: Path, title: str) -> Non
         raise UserError(f"{path}: cannot write plot: {exc.strerror or exc}") from None
 
 
-def _json_safe(value: Any) -> Any:
-    """NaN/inf are not JSON: write them as null (they only arise for undefined quantities)."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    return value
-
-
 def _print_json(obj: dict[str, Any], out: TextIO) -> None:
-    out.write(json.dumps(_json_safe(obj), indent=2, allow_nan=False))
+    from app.scoring.json_safe import json_safe
+
+    out.write(json.dumps(json_safe(obj), indent=2, allow_nan=False))
     out.write("\n")
 
 

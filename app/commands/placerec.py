@@ -135,6 +135,7 @@ def _query_times(path: Path | None) -> IntArray | None:
 
 
 def run_placerec(args: argparse.Namespace) -> int:
+    from app.scoring.json_safe import json_safe
     from app.scoring.placerec import (
         PlaceRecMode,
         PlaceRecOptions,
@@ -163,7 +164,7 @@ def run_placerec(args: argparse.Namespace) -> int:
         reference_is_ground_truth=is_gt,
     )
     if args.json:
-        sys.stdout.write(json.dumps(result.to_dict(), allow_nan=False) + "\n")
+        sys.stdout.write(json.dumps(json_safe(result.to_dict()), allow_nan=False) + "\n")
     else:
         sys.stdout.write(format_result(result, ref_name=str(args.ref), loc_name=str(args.loc)))
     return 0

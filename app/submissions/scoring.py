@@ -60,6 +60,7 @@ from app.scoring import SCORER_VERSION
 from app.scoring.errors import AssociationError, InvalidTrajectoryFile, ScoringError
 from app.scoring.evaluation import TrajectoryEvaluation, evaluate_trajectory, pool_evaluations
 from app.scoring.formats import TrajectoryFormat, parse_trajectory
+from app.scoring.json_safe import json_safe as _json_safe
 from app.scoring.placerec import (
     PlaceRecMode,
     PlaceRecResult,
@@ -552,18 +553,3 @@ def score_submission(
         sessions=len(parsed),
         failed_sessions=len(failures),
     )
-
-
-def _json_safe(value: Any) -> Any:
-    """Plain JSON values: non-finite floats become null, numpy scalars/arrays become Python values."""
-    if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _json_safe(value.tolist())
-    if isinstance(value, np.generic):
-        return _json_safe(value.item())
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    return value
