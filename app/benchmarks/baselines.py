@@ -43,15 +43,12 @@ from datetime import datetime
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from app.benchmarks.generate.odometry import small_rotations
 from app.benchmarks.naming import session_to_filename
 from app.scoring.geometry import rot_z, se3_from_rt
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
+from app.scoring.types import FloatArray, IntArray
 
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # fixed member times: archives are byte-identical per seed
 

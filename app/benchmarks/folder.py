@@ -24,7 +24,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
 from app.benchmarks.errors import (
     BenchmarkError,
@@ -46,8 +45,7 @@ from app.benchmarks.spec import (
 )
 from app.scoring.errors import ScoringError
 from app.scoring.trajectory import Trajectory
-
-IntArray = NDArray[np.int64]
+from app.scoring.types import IntArray
 
 SESSIONS_DIR = "sessions"
 IMAGE_TIMESTAMPS_FILE = "image_timestamps.txt"

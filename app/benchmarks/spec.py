@@ -23,17 +23,16 @@ from typing import TYPE_CHECKING, Any, Literal, TypeVar
 
 import numpy as np
 import yaml
-from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from app.benchmarks.errors import InvalidBenchmarkFile
 from app.benchmarks.naming import LOCATION_RE, STAMP_FORMAT, split_session_name
 from app.scoring.geometry import T_C_CP
+from app.scoring.types import FloatArray
 
 if TYPE_CHECKING:  # the scorer's option types are built lazily (see TrackSpec)
     from app.scoring.options import EvaluationOptions, PlaceRecOptions
 
-FloatArray = NDArray[np.float64]
 
 BENCHMARK_FILE = "benchmark.yaml"
 CALIBRATION_FILE = "calibration.yaml"

@@ -28,7 +28,8 @@ from app.scoring.options import MAX_DRIFT_LENGTH_M, MAX_MAX_DIFF_S, MAX_OFFSET_S
 if TYPE_CHECKING:
     from app.scoring.evaluation import TrajectoryEvaluation
     from app.scoring.options import EvaluationOptions
-    from app.scoring.trajectory import IntArray, Trajectory
+    from app.scoring.trajectory import Trajectory
+    from app.scoring.types import IntArray
 
 FORMATS = ("tum", "kitti", "euroc", "drive")
 TRAJECTORY_SUFFIXES = {".txt", ".csv", ".tum"}

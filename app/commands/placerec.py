@@ -21,7 +21,8 @@ from app.core.errors import UserError
 
 if TYPE_CHECKING:
     from app.scoring.placerec import PlaceRecResult
-    from app.scoring.trajectory import IntArray, Trajectory
+    from app.scoring.trajectory import Trajectory
+    from app.scoring.types import IntArray
 
 FORMATS = ("tum", "kitti", "euroc", "drive")
 

@@ -11,12 +11,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from app.scoring.types import FloatArray
+
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from app.scoring.evaluation import TrajectoryEvaluation
 
-FloatArray = NDArray[np.float64]
 
 MAX_PLOT_POINTS = 20_000
 """Long sequences are decimated evenly for drawing (the numbers are never decimated)."""

@@ -35,7 +35,7 @@ import numpy as np
 from app.scoring.errors import AlignmentError
 from app.scoring.geometry import cm_quat_multiply, matrix_from_quat, quat_from_matrix, quat_multiply
 from app.scoring.options import Alignment
-from app.scoring.trajectory import FloatArray
+from app.scoring.types import FloatArray
 
 NEAR_COLLINEAR_RATIO = 0.01
 """se3 / sim3: second singular value of the centred positions below this fraction of the first (the

@@ -23,9 +23,7 @@ from numpy.typing import NDArray
 
 from app.scoring.errors import AssociationError
 from app.scoring.options import AssociationMethod
-from app.scoring.trajectory import IntArray
-
-IndexArray = NDArray[np.intp]
+from app.scoring.types import IndexArray, IntArray
 
 MAX_OFFSET_NS = 10**15
 """|offset| bound (1e6 s, as `EvaluationOptions`): stamps plus offset stay inside int64."""

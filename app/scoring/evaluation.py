@@ -32,7 +32,8 @@ from app.scoring.metrics import (
     separation_span,
 )
 from app.scoring.options import Alignment, EvaluationOptions, PairsFrom
-from app.scoring.trajectory import FloatArray, IntArray, Trajectory
+from app.scoring.trajectory import Trajectory
+from app.scoring.types import FloatArray, IntArray
 
 
 @dataclass(frozen=True, eq=False)

@@ -33,7 +33,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.scoring.errors import InvalidTrajectoryFile
-from app.scoring.trajectory import FloatArray, IntArray, Trajectory
+from app.scoring.trajectory import Trajectory
+from app.scoring.types import FloatArray, IntArray
 
 QUAT_NORM_TOLERANCE = 1e-3
 """|q| must lie within this of 1; such quaternions are renormalised, others rejected."""

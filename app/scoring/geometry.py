@@ -10,12 +10,11 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
+
+from app.scoring.types import FloatArray
 
 if TYPE_CHECKING:
     from scipy.spatial.transform import Rotation
-
-FloatArray = NDArray[np.float64]
 
 
 def _rotation() -> type[Rotation]:

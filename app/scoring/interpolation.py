@@ -18,10 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.scoring.geometry import quat_to_matrix
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-BoolArray = NDArray[np.bool_]
+from app.scoring.types import BoolArray, FloatArray, IntArray
 
 
 @dataclass(frozen=True, eq=False)

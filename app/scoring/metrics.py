@@ -20,9 +20,7 @@ from numpy.typing import NDArray
 from app.scoring.errors import MetricError
 from app.scoring.geometry import cm_relative_angle_rad
 from app.scoring.options import MAX_RPE_DELTA, RpePairs, RpeUnit
-from app.scoring.trajectory import FloatArray, IntArray
-
-IndexArray = NDArray[np.intp]
+from app.scoring.types import FloatArray, IndexArray, IntArray
 
 RPE_RELATIVE_TOLERANCE = 0.1
 """`all` pairs in s or m: the separation must be within this fraction of Δ (evo's `rel_delta_tol`)."""

@@ -39,6 +39,7 @@ from app.scoring.placerec_model import (
 )
 from app.scoring.placerec_recall import AbsoluteRecall, absolute_recall, select_query_frames
 from app.scoring.trajectory import NS_PER_S, Trajectory
+from app.scoring.types import BoolArray, FloatArray, IntArray
 
 __all__ = [
     "CHI2_3DOF_0975",
@@ -57,9 +58,6 @@ __all__ = [
     "select_query_frames",
 ]
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-BoolArray = NDArray[np.bool_]
 
 MAX_PRF_BINS = 10_000_000
 """Most s_PRF bins (ceil(L / Δ)) the evaluation builds: 10^7 bins of 5 m are 50 000 km of path, so

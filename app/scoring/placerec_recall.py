@@ -34,16 +34,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from app.scoring.errors import PlaceRecognitionError
 from app.scoring.geometry import rot_z, rotation_angle_deg
 from app.scoring.interpolation import InterpolatedPoses
 from app.scoring.options import PlaceRecOptions
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-BoolArray = NDArray[np.bool_]
+from app.scoring.types import BoolArray, FloatArray, IntArray
 
 MAX_REFINEMENTS = 20
 MAX_HYPOTHESES = 256

@@ -14,9 +14,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.scoring.geometry import quat_to_matrix, se3_from_rt
+from app.scoring.types import (
+    FloatArray,
+    IndexArray,
+    Poses,
+    Positions,
+    Quaternions,
+    Rotations,
+    TimesNs,
+)
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
+# Re-exported for code that still imports the aliases from here (the other branches' copies of
+# formats.py and the CLI); new code imports them from app.scoring.types.
+from app.scoring.types import IntArray as IntArray
 
 NS_PER_S = 1_000_000_000
 
@@ -25,9 +35,9 @@ NS_PER_S = 1_000_000_000
 class Trajectory:
     """Immutable timed poses. Construct through `Trajectory.create` to validate shapes."""
 
-    t_ns: IntArray
-    positions: FloatArray
-    quat_xyzw: FloatArray
+    t_ns: TimesNs
+    positions: Positions
+    quat_xyzw: Quaternions
 
     @classmethod
     def create(
@@ -49,7 +59,7 @@ class Trajectory:
         return cls.create(np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 4)))
 
     @classmethod
-    def from_poses(cls, t_ns: NDArray[np.integer], poses: FloatArray) -> Trajectory:
+    def from_poses(cls, t_ns: NDArray[np.integer], poses: Poses) -> Trajectory:
         """From (N, 4, 4) homogeneous matrices."""
         from scipy.spatial.transform import Rotation
 
@@ -64,15 +74,15 @@ class Trajectory:
         """Seconds as float64 (for display and time differences, never for matching)."""
         return self.t_ns.astype(np.float64) / NS_PER_S
 
-    def rotations(self) -> FloatArray:
+    def rotations(self) -> Rotations:
         """(N, 3, 3) rotation matrices R_WC."""
         return quat_to_matrix(self.quat_xyzw)
 
-    def poses(self) -> FloatArray:
+    def poses(self) -> Poses:
         """(N, 4, 4) homogeneous transforms T_WC."""
         return se3_from_rt(self.rotations(), self.positions)
 
-    def subset(self, index: NDArray[np.intp]) -> Trajectory:
+    def subset(self, index: IndexArray) -> Trajectory:
         return Trajectory.create(self.t_ns[index], self.positions[index], self.quat_xyzw[index])
 
     def path_length_m(self) -> float:

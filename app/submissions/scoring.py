@@ -69,7 +69,8 @@ from app.scoring.placerec import (
     pool_place_recognition,
 )
 from app.scoring.placerec_recall import select_query_frames
-from app.scoring.trajectory import NS_PER_S, IntArray, Trajectory
+from app.scoring.trajectory import NS_PER_S, Trajectory
+from app.scoring.types import IntArray
 from app.submissions import archive
 from app.submissions.repository import SubmissionRepository
 

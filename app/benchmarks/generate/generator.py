@@ -26,7 +26,6 @@ from datetime import UTC, timedelta
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
 from app.benchmarks.baselines import (
     PLACE_RECOGNIZER,
@@ -79,9 +78,7 @@ from app.benchmarks.spec import (
 from app.scoring.formats import format_timestamps, format_trajectory
 from app.scoring.geometry import se3_inverse
 from app.scoring.trajectory import Trajectory
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
+from app.scoring.types import FloatArray, IntArray
 
 GENERATOR_VERSION = "2"  # 2: smooth, progress-indexed lidar ground-truth errors; no rocking at rest
 IMAGE_RATE_HZ = 10.0

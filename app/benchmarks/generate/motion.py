@@ -21,8 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
+from app.scoring.types import FloatArray
 
 CONTROL_RATE_HZ = 100
 DT_S = 1.0 / CONTROL_RATE_HZ

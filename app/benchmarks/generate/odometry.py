@@ -33,14 +33,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy.signal import lfilter
 
 from app.benchmarks.generate.motion import CONTROL_RATE_HZ, DT_S, Motion
 from app.scoring.geometry import rot_z, se3_from_rt, se3_inverse
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
+from app.scoring.types import FloatArray, IntArray
 
 
 @dataclass(frozen=True)

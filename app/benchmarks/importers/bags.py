@@ -10,14 +10,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from app.benchmarks.errors import ImportFailed
 from app.scoring.trajectory import Trajectory
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-
+from app.scoring.types import FloatArray, IntArray
 
 CAMERA_TOPIC = "/cam0/image_raw"
 IMU_TOPIC = "/imu0"

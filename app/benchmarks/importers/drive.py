@@ -43,9 +43,6 @@ import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-from numpy.typing import NDArray
-
 from app.benchmarks.errors import ImportFailed
 from app.benchmarks.folder import (
     GROUNDTRUTH_FILE,
@@ -78,9 +75,7 @@ from app.benchmarks.spec import (
 from app.scoring.formats import format_timestamps, format_trajectory
 from app.scoring.geometry import T_C_CP, se3_inverse
 from app.scoring.trajectory import Trajectory
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
+from app.scoring.types import FloatArray, IntArray
 
 STAMP_RE = re.compile(STAMP_PATTERN)
 LOCATION_TOKEN_RE = re.compile(r"(?:^|(?<=[_.\-]))([A-Za-z][A-Za-z0-9]*)[_\-]([BF]\d+)(?=$|[_.\-])")
