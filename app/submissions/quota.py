@@ -27,30 +27,26 @@ an upload that was already waiting on the lock at that instant may still get thr
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime, timedelta
-from typing import Literal
-
-from sqlalchemy import ColumnElement, and_, func, or_, select
-from sqlalchemy.orm import Session, aliased
 
 from app.core.errors import HTTPError
-from app.models import RuleEvent, Submission, SubmissionStatus, Track, User
+from app.models import RuleEvent, Track, User
 from app.submissions.exceptions import QuotaExceeded
-from app.submissions.repository import QUOTA_STATUSES, SubmissionRepository
+from app.submissions.quota_repository import REFUSED_UPLOAD_EVENT, RESCORE_EVENT, QuotaRepository
+from app.submissions.repository import SubmissionRepository
+
+__all__ = [
+    "REFUSED_UPLOAD_EVENT",
+    "RESCORE_EVENT",
+    "QuotaStatus",
+    "check_and_reserve",
+    "quota_status",
+    "record_refused_upload",
+]
 
 DAY = timedelta(days=1)
 MONTH = timedelta(days=30)
-
-RESCORE_EVENT = "rescore"
-REFUSED_UPLOAD_EVENT = "upload_refused"
-# Outcomes (rule event kinds) that take a submission out of the normal quota.
-_UNCHARGED_OUTCOMES = (
-    SubmissionStatus.FAILED.value,
-    SubmissionStatus.REJECTED.value,
-    SubmissionStatus.CANCELLED.value,
-)
 
 
 @dataclass(frozen=True)
@@ -93,103 +89,15 @@ def record_refused_upload(error: HTTPError, user: User, track: Track, now: datet
     return event
 
 
-def _first_rescore_id() -> ColumnElement[int | None]:
-    """Id of the submission's first `rescore` rule event (NULL: never re-scored); correlated."""
-    rescore = aliased(RuleEvent)
-    return (
-        select(func.min(rescore.id))
-        .where(
-            rescore.user_id == Submission.user_id,
-            rescore.track_id == Submission.track_id,
-            rescore.submission_id == Submission.id,
-            rescore.kind == RESCORE_EVENT,
-        )
-        .correlate(Submission)
-        .scalar_subquery()
-    )
-
-
-def _outcome_before_first_rescore(kinds: Sequence[str]) -> ColumnElement[bool]:
-    event = aliased(RuleEvent)
-    return (
-        select(event.id)
-        .where(
-            event.user_id == Submission.user_id,
-            event.track_id == Submission.track_id,
-            event.submission_id == Submission.id,
-            event.kind.in_(list(kinds)),
-            event.id < _first_rescore_id(),
-        )
-        .correlate(Submission)
-        .exists()
-    )
-
-
-def charged(quota: Literal["normal", "rejected"]) -> ColumnElement[bool]:
-    """Whether a submission row counts against the user's `normal` or `rejected` quota (module
-    docstring): its status if it was never re-scored, else its outcome before the first re-score."""
-    never_rescored = _first_rescore_id().is_(None)
-    if quota == "normal":
-        return or_(
-            and_(never_rescored, Submission.status.in_([s.value for s in QUOTA_STATUSES])),
-            and_(~never_rescored, ~_outcome_before_first_rescore(_UNCHARGED_OUTCOMES)),
-        )
-    if quota == "rejected":
-        return or_(
-            and_(never_rescored, Submission.status == SubmissionStatus.REJECTED.value),
-            and_(~never_rescored, _outcome_before_first_rescore((SubmissionStatus.REJECTED.value,))),
-        )
-    raise ValueError(f"quota must be 'normal' or 'rejected', not {quota!r}")
-
-
-def _charged_times(
-    db: Session, user: User, track: Track, since: datetime, quota: Literal["normal", "rejected"]
-) -> list[datetime]:
-    """Upload times (ascending, UTC) of the user's submissions to `track` after `since` that count
-    against `quota`."""
-    return list(
-        db.scalars(
-            select(Submission.created_at)
-            .where(
-                Submission.user_id == user.id,
-                Submission.track_id == track.id,
-                Submission.created_at > since,
-                charged(quota),
-            )
-            .order_by(Submission.created_at)
-        ).all()
-    )
-
-
-def _last_charged(db: Session, user: User, track: Track) -> datetime | None:
-    return db.scalar(
-        select(func.max(Submission.created_at)).where(
-            Submission.user_id == user.id, Submission.track_id == track.id, charged("normal")
-        )
-    )
-
-
-def _refused_times(db: Session, user: User, track: Track, since: datetime) -> list[datetime]:
-    return list(
-        db.scalars(
-            select(RuleEvent.created_at).where(
-                RuleEvent.user_id == user.id,
-                RuleEvent.track_id == track.id,
-                RuleEvent.kind == REFUSED_UPLOAD_EVENT,
-                RuleEvent.created_at > since,
-            )
-        ).all()
-    )
-
-
 def quota_status(db_repo: SubmissionRepository, user: User, track: Track, now: datetime) -> QuotaStatus:
     if user.is_admin:
         return QuotaStatus(None, None, None, None, None, None)
-    db = db_repo.db
-    month = _charged_times(db, user, track, now - MONTH, "normal")
+    quotas = QuotaRepository(db_repo.db)
+    month = quotas.charged_times(user.id, track.id, now - MONTH, "normal")
     day = [t for t in month if t > now - DAY]
     rejected = sorted(
-        _charged_times(db, user, track, now - DAY, "rejected") + _refused_times(db, user, track, now - DAY)
+        quotas.charged_times(user.id, track.id, now - DAY, "rejected")
+        + quotas.refused_times(user.id, track.id, now - DAY)
     )
     waits: list[datetime] = []
     remaining_day = remaining_month = remaining_rejected = None
@@ -206,7 +114,7 @@ def quota_status(db_repo: SubmissionRepository, user: User, track: Track, now: d
         if remaining_rejected == 0:
             waits.append(rejected[len(rejected) - track.max_rejected_per_day] + DAY if rejected else now)
     if track.min_gap_s:
-        last = _last_charged(db, user, track)
+        last = quotas.last_charged(user.id, track.id)
         if last is not None and now - last < timedelta(seconds=track.min_gap_s):
             waits.append(last + timedelta(seconds=track.min_gap_s))
     return QuotaStatus(
@@ -222,7 +130,7 @@ def quota_status(db_repo: SubmissionRepository, user: User, track: Track, now: d
 def check_and_reserve(repo: SubmissionRepository, user: User, track: Track, now: datetime) -> QuotaStatus:
     """Lock the user's counter for `track`, then raise `QuotaExceeded` (429 + Retry-After) or return
     the status *after* the submission about to be inserted."""
-    counter = repo.lock_quota_counter(user.id, track.id)
+    counter = QuotaRepository(repo.db).lock_counter(user.id, track.id)
     status = quota_status(repo, user, track, now)
     if not status.allowed_now:
         assert status.next_allowed_at is not None

@@ -1,18 +1,16 @@
-"""Queries on methods, submissions, results, quota counters and rule events."""
+"""Queries on methods, submissions, results and rule events (the quota's are in quota_repository)."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from datetime import datetime
 
-from sqlalchemy import func, select, update
-from sqlalchemy.dialects import postgresql, sqlite
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from app.models import (
     AggregateResult,
     Method,
-    QuotaCounter,
     RuleEvent,
     SessionResult,
     Submission,
@@ -75,30 +73,6 @@ class SubmissionRepository:
         if track_id is not None:
             query = query.where(Submission.track_id == track_id)
         return self.db.scalars(query.order_by(Submission.id.desc()).limit(limit)).all()
-
-    def created_since(
-        self, user_id: int, track_id: int, since: datetime, statuses: Sequence[str]
-    ) -> Sequence[datetime]:
-        """Creation times (ascending) of the user's submissions to the track since `since`."""
-        return self.db.scalars(
-            select(Submission.created_at)
-            .where(
-                Submission.user_id == user_id,
-                Submission.track_id == track_id,
-                Submission.created_at > since,
-                Submission.status.in_([str(s) for s in statuses]),
-            )
-            .order_by(Submission.created_at)
-        ).all()
-
-    def last_created(self, user_id: int, track_id: int, statuses: Sequence[str]) -> datetime | None:
-        return self.db.scalar(
-            select(func.max(Submission.created_at)).where(
-                Submission.user_id == user_id,
-                Submission.track_id == track_id,
-                Submission.status.in_([str(s) for s in statuses]),
-            )
-        )
 
     def stale_queued(self, sent_before: datetime) -> Sequence[Submission]:
         return self.db.scalars(
@@ -178,30 +152,8 @@ class SubmissionRepository:
             self.db.delete(aggregate)
         self.db.flush()
 
-    # ---- quota ----
-    def lock_quota_counter(self, user_id: int, track_id: int) -> QuotaCounter:
-        """The (user, track) counter row, created if needed, locked FOR UPDATE until commit."""
-        dialect = self.db.get_bind().dialect.name
-        insert = postgresql.insert if dialect == "postgresql" else sqlite.insert
-        self.db.execute(
-            insert(QuotaCounter)
-            .values(user_id=user_id, track_id=track_id, accepted_total=0)
-            .on_conflict_do_nothing(index_elements=["user_id", "track_id"])
-        )
-        counter = self.db.scalars(
-            select(QuotaCounter)
-            .where(QuotaCounter.user_id == user_id, QuotaCounter.track_id == track_id)
-            .with_for_update()
-            .execution_options(populate_existing=True)
-        ).one()
-        return counter
-
     def add_event(self, event: RuleEvent) -> None:
         self.db.add(event)
-
-    def bump_sent(self, ids: Sequence[int], now: datetime) -> None:
-        if ids:
-            self.db.execute(update(Submission).where(Submission.id.in_(list(ids))).values(last_sent_at=now))
 
     def count_by_status(self) -> dict[str, int]:
         rows = self.db.execute(select(Submission.status, func.count()).group_by(Submission.status)).all()
