@@ -20,7 +20,7 @@ from sqlalchemy.orm import Session
 from app.benchmarks.errors import BenchmarkError
 from app.benchmarks.folder import BenchmarkFolder
 from app.benchmarks.repository import BenchmarkRepository
-from app.benchmarks.spec import BenchmarkSpec, TrackKind, TrackSpec
+from app.benchmarks.spec import BenchmarkSpec, RulesSpec, TrackKind, TrackSpec
 from app.core import storage
 from app.models import (
     Benchmark,
@@ -231,6 +231,13 @@ def load_benchmark(db: Session, folder: BenchmarkFolder) -> LoadReport:
 def track_spec(track: Track) -> TrackSpec:
     """The track's protocol as loaded (benchmark.yaml entry with its effective rules)."""
     return TrackSpec.model_validate(track.spec)
+
+
+def track_rules(track: Track) -> RulesSpec:
+    """The track's effective rules as loaded: benchmark.yaml's `rules`, or the track's own override
+    (`BenchmarkSpec.rules_for`). The one way to read a loaded track's rules; the quota columns on
+    `Track` are copies of the same values for the quota's queries."""
+    return RulesSpec.model_validate(track.spec.get("rules") or {})
 
 
 def load_groundtruth(db: Session, gt_version_id: int, session_id: int) -> Trajectory:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from app.benchmarks.naming import filename_to_session, session_to_filename
+from app.benchmarks.service import track_rules
 from app.core.settings import Settings
 from app.models import Track
 from app.submissions.exceptions import InvalidArchive
@@ -192,11 +193,11 @@ def session_files(
 
 def archive_limits(settings: Settings, track: Track) -> tuple[int, ArchiveLimits]:
     """(max upload bytes, archive limits): the stricter of the server settings and the track's rules."""
-    rules: dict[str, Any] = dict(track.spec.get("rules") or {})
+    rules = track_rules(track)
 
     def stricter(setting: float, key: str) -> Any:
-        value = rules.get(key)
-        return min(setting, value) if value is not None else setting
+        # A limit the stored rules do not state leaves the server setting alone.
+        return min(setting, getattr(rules, key)) if key in rules.model_fields_set else setting
 
     return int(stricter(settings.max_upload_bytes, "max_upload_bytes")), ArchiveLimits(
         max_files=int(stricter(settings.max_archive_files, "max_files")),

@@ -16,6 +16,7 @@ from typing import Any, BinaryIO
 from sqlalchemy.orm import Session
 
 from app.benchmarks.repository import BenchmarkRepository
+from app.benchmarks.service import track_rules
 from app.core import storage
 from app.core.queue import TaskBuffer
 from app.core.settings import Settings
@@ -164,8 +165,12 @@ def create_submission(
         record_refused_upload(refused, user, track, now)
         raise
     method = _method_for(db, user, form)
-    rules: dict[str, Any] = dict(track.spec.get("rules") or {})
-    expiry_days = int(rules.get("anonymous_expiry_days") or settings.anonymous_expiry_days)
+    rules = track_rules(track)
+    expiry_days = (
+        rules.anonymous_expiry_days
+        if "anonymous_expiry_days" in rules.model_fields_set
+        else settings.anonymous_expiry_days
+    )
     submission = repo.add(
         Submission(
             user_id=user.id,

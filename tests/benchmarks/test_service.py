@@ -105,3 +105,21 @@ def test_a_participants_public_copy_cannot_be_loaded(db: Session, tmp_path: Path
         (folder / "sessions" / location / stamp / "groundtruth.txt").unlink()
     with pytest.raises(BenchmarkError, match="participant's copy"):
         service.load_benchmark(db, read_benchmark(folder))
+
+
+def test_track_rules_reads_the_effective_rules_of_a_loaded_track(db: Session, tmp_path: Path) -> None:
+    rules = {"max_per_day": 4, "max_per_month": 9, "min_gap_s": 30.0, "max_upload_bytes": 1000}
+    service.load_benchmark(db, read_benchmark(write_tiny_benchmark(tmp_path / "b", rules=rules)))
+    db.commit()
+    repo = BenchmarkRepository(db)
+    bench = repo.by_name("tiny")
+    assert bench is not None
+    odometry = repo.track_by_name(bench.id, "odometry")
+    assert odometry is not None
+    effective = service.track_rules(odometry)
+    assert (effective.max_per_day, effective.max_per_month, effective.min_gap_s) == (4, 9, 30.0)
+    assert effective.max_upload_bytes == 1000
+    # Unstated rules are the spec's defaults, stored with the track; the quota columns agree.
+    assert effective.max_rejected_per_day == 10 and effective.max_files == 500
+    assert (odometry.max_per_day, odometry.max_per_month, odometry.min_gap_s) == (4, 9, 30.0)
+    assert odometry.max_rejected_per_day == 10
