@@ -17,8 +17,6 @@ DEFAULT_DATA_DIR = Path("drivebench-data")
 ADMIN_NAME = "admin"
 ADMIN_EMAIL = "admin@localhost"
 DEMO_PRESET = "demo"
-
-
 #: Sweeper pass interval in the embedded default, seconds.
 SWEEPER_INTERVAL_S = 5.0
 
@@ -104,6 +102,7 @@ def sweeper_argv(config: EmbeddedConfig) -> list[str]:
 
 @contextlib.contextmanager
 def open_database(config: EmbeddedConfig) -> Iterator[Any]:
+    """The data directory's database, for the steps `serve` runs in its own process."""
     from app.core.db import Database
 
     database = Database(config.database_url)

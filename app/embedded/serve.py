@@ -21,8 +21,6 @@ from app.embedded.supervisor import MAX_FAST_API_EXITS, Child, Supervisor
 
 #: Seconds `serve` waits for the API to answer /api/v1/health before giving up.
 HEALTH_TIMEOUT_S = 90.0
-
-
 #: Taken broker messages older than this are deleted from broker/processed/.
 PROCESSED_RETENTION_S = 3600.0
 

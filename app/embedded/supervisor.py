@@ -19,8 +19,6 @@ from app.embedded.config import EmbeddedConfig, drivebench_argv
 
 #: Seconds a child gets between SIGTERM and SIGKILL on shutdown.
 STOP_GRACE_S = 10.0
-
-
 #: A child that exits sooner than this after starting counts as a crash loop step.
 FAST_EXIT_S = 10.0
 #: After this many consecutive fast exits of the API, serve gives up (port taken, broken config).
