@@ -211,6 +211,16 @@ def test_core_never_imports_embedded() -> None:
     assert offenders == set()
 
 
+def test_core_imports_only_core_and_the_models() -> None:
+    # Core serves every domain; it may use the ORM (stored files, migrations), nothing above it.
+    offenders = {
+        (a, b)
+        for a, b in edges(GRAPH)
+        if in_package(a, "app.core") and not (in_package(b, "app.core") or in_package(b, "app.models"))
+    }
+    assert offenders == set()
+
+
 def test_worker_imports_run_celery_app_then_tasks_then_sweeper() -> None:
     rank = {module: position for position, module in enumerate(WORKER_IMPORT_ORDER)}
     assert set(rank) == {m for m in GRAPH if in_package(m, "worker") and m != "worker"}
