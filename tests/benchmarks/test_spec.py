@@ -16,6 +16,7 @@ from app.benchmarks.spec import (
     parse_yaml_model,
 )
 from app.scoring.geometry import T_C_CP
+from tests.service_helpers import calibration as calibration_dict
 
 
 def _session(name: str, split: str, role: str = "test", **extra: Any) -> dict[str, Any]:
@@ -159,29 +160,6 @@ def test_track_builds_the_scorers_evaluation_options() -> None:
     assert mapping.evaluation_options().align is Alignment.SE3
     assert mapping.evaluation_options(monocular=True).align is Alignment.SIM3
     assert mapping.evaluation_options().association is AssociationMethod.ONE_TO_ONE
-
-
-def calibration_dict() -> dict[str, Any]:
-    T_VC = np.eye(4)
-    T_VC[:3, :3] = T_C_CP[:3, :3].T  # camera looking forward, no tilt
-    T_VC[:3, 3] = [0.2, 0.0, 0.8]
-    return {
-        "T_VC": T_VC.tolist(),
-        "T_C_Cp": T_C_CP.tolist(),
-        "T_C_I": np.eye(4).tolist(),
-        "camera": {
-            "intrinsics": [258.0, 258.0, 318.0, 245.0],
-            "distortion_coeffs": [0.0, 0.0, 0.0, 0.0],
-            "resolution": [640, 480],
-        },
-        "imu": {
-            "accelerometer_noise_density": 1.5e-3,
-            "accelerometer_random_walk": 4e-4,
-            "gyroscope_noise_density": 2.4e-4,
-            "gyroscope_random_walk": 2.7e-5,
-        },
-        "wheels": {"wheel_base_m": 0.5, "wheel_radius_m": 0.1, "ticks_per_revolution": 4096, "rate_hz": 100},
-    }
 
 
 def _calibration_problem(data: dict[str, Any]) -> str:
