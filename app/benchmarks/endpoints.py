@@ -7,9 +7,9 @@ from fastapi import APIRouter
 from app.benchmarks.repository import BenchmarkRepository
 from app.benchmarks.schema import RANK_METRICS
 from app.benchmarks.schemas import BenchmarkRead, SessionRead, TrackRead
+from app.benchmarks.service import current_benchmark
 from app.core.deps import SessionDep
 from app.scoring import SCORER_VERSION
-from app.submissions.service import current_benchmark
 
 router = APIRouter(tags=["benchmark"])
 

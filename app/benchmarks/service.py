@@ -18,6 +18,7 @@ import numpy as np
 from sqlalchemy.orm import Session
 
 from app.benchmarks.errors import BenchmarkError
+from app.benchmarks.exceptions import NoBenchmark, TrackNotFound
 from app.benchmarks.folder import BenchmarkFolder
 from app.benchmarks.repository import BenchmarkRepository
 from app.benchmarks.schema import BenchmarkSpec, TrackKind, TrackSpec
@@ -226,6 +227,29 @@ def load_benchmark(db: Session, folder: BenchmarkFolder) -> LoadReport:
         sessions_with_groundtruth=len(gt_arrays),
         tracks=len(spec.tracks),
     )
+
+
+def current_benchmark(db: Session) -> Benchmark:
+    """The hosted benchmark; `NoBenchmark` (404) before the host has loaded one."""
+    benchmark = BenchmarkRepository(db).the_only()
+    if benchmark is None:
+        raise NoBenchmark("no benchmark is loaded yet (host: `drivebench dataset load BENCH`)")
+    return benchmark
+
+
+def get_track(db: Session, name: str) -> Track:
+    """The hosted benchmark's track `name`; `TrackNotFound` (404) names the tracks there are."""
+    benchmark = current_benchmark(db)
+    track = BenchmarkRepository(db).track_by_name(benchmark.id, name)
+    if track is None:
+        known = ", ".join(t.name for t in BenchmarkRepository(db).tracks(benchmark.id)) or "none"
+        raise TrackNotFound(f"no track {name!r} (tracks: {known})")
+    return track
+
+
+def track_session_names(db: Session, track: Track) -> list[str]:
+    """The sessions a submission to `track` must hold a file for, in track order."""
+    return [entry.session.name for entry in BenchmarkRepository(db).track_entries(track.id)]
 
 
 def track_spec(track: Track) -> TrackSpec:

@@ -22,12 +22,12 @@ from typing import Any
 from sqlalchemy.orm import Session
 
 from app.benchmarks import service as benchmarks
+from app.benchmarks.exceptions import TrackNotFound
 from app.benchmarks.repository import BenchmarkRepository
 from app.benchmarks.schema import RANK_METRICS, TrackKind
 from app.leaderboard.repository import LeaderboardRepository
 from app.models import ACTIVE_STATUSES, User, utcnow
 from app.scoring import SCORER_VERSION
-from app.submissions.service import get_track
 
 
 @dataclass(frozen=True)
@@ -128,7 +128,7 @@ def _leaderboard(
     now: datetime | None,
 ) -> _Board:
     now = now or utcnow()
-    track = get_track(db, track_name)
+    track = benchmarks.get_track(db, track_name)
     spec = benchmarks.track_spec(track)
     kind = TrackKind(track.kind)
     version = BenchmarkRepository(db).current_gt_version(track.benchmark_id)
@@ -251,11 +251,9 @@ def session_leaderboard(
     """One session's ranking within a track: the entries of `leaderboard()` ordered by that session's
     own metric (odometry: drift t_err; mapping: ATE RMSE; place recognition: N_tp/L), sessions the
     scorer could not score last."""
-    from app.submissions.exceptions import TrackNotFound
-
     ranked = _leaderboard(db, track_name, viewer=viewer, setting=None, include_mine=False, now=now)
     board = ranked.board
-    track = get_track(db, track_name)
+    track = benchmarks.get_track(db, track_name)
     kind = TrackKind(track.kind)
     entries = BenchmarkRepository(db).track_entries(track.id)
     session = next((e.session for e in entries if e.session.name == session_name), None)

@@ -15,14 +15,6 @@ class SubmissionNotFound(NotFound):
     code = "submission_not_found"
 
 
-class TrackNotFound(NotFound):
-    code = "track_not_found"
-
-
-class NoBenchmark(NotFound):
-    code = "no_benchmark"
-
-
 class InvalidSubmission(UnprocessableEntity):
     """Bad form fields (format, method name, metadata)."""
 

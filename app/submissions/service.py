@@ -15,19 +15,19 @@ from typing import Any, BinaryIO
 
 from sqlalchemy.orm import Session
 
+from app.benchmarks.exceptions import NoBenchmark
 from app.benchmarks.repository import BenchmarkRepository
+from app.benchmarks.service import current_benchmark, get_track, track_session_names
 from app.core import storage
 from app.core.queue import TaskBuffer
 from app.core.settings import Settings
 from app.leaderboard.repository import RANKED_STATUSES
 from app.models import (
     ACTIVE_STATUSES,
-    Benchmark,
     Method,
     RuleEvent,
     Submission,
     SubmissionStatus,
-    Track,
     User,
     utcnow,
 )
@@ -39,9 +39,7 @@ from app.submissions.exceptions import (
     InvalidArchive,
     InvalidSubmission,
     InvalidTransition,
-    NoBenchmark,
     SubmissionNotFound,
-    TrackNotFound,
     UploadTooLarge,
 )
 from app.submissions.quota import (
@@ -66,26 +64,6 @@ TERMINAL_STATUSES = (
     SubmissionStatus.CANCELLED,
     SubmissionStatus.WITHDRAWN,
 )
-
-
-def current_benchmark(db: Session) -> Benchmark:
-    benchmark = BenchmarkRepository(db).the_only()
-    if benchmark is None:
-        raise NoBenchmark("no benchmark is loaded yet (host: `drivebench dataset load BENCH`)")
-    return benchmark
-
-
-def get_track(db: Session, name: str) -> Track:
-    benchmark = current_benchmark(db)
-    track = BenchmarkRepository(db).track_by_name(benchmark.id, name)
-    if track is None:
-        known = ", ".join(t.name for t in BenchmarkRepository(db).tracks(benchmark.id)) or "none"
-        raise TrackNotFound(f"no track {name!r} (tracks: {known})")
-    return track
-
-
-def track_session_names(db: Session, track: Track) -> list[str]:
-    return [entry.session.name for entry in BenchmarkRepository(db).track_entries(track.id)]
 
 
 def _method_for(db: Session, user: User, form: SubmissionCreate) -> Method:
@@ -424,7 +402,6 @@ __all__ = [
     "CreatedSubmission",
     "SweepResult",
     "create_submission",
-    "get_track",
     "get_visible",
     "list_mine",
     "publish",
