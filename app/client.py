@@ -17,6 +17,7 @@ from typing import Any
 
 import httpx
 
+from app.benchmarks.metrics import result_table_paths
 from app.core.errors import UserError
 
 DEFAULT_SERVER = "http://127.0.0.1:8000"
@@ -27,23 +28,9 @@ TOKEN_ENV = "DRIVEBENCH_TOKEN"
 TERMINAL_STATES = frozenset({"scored", "rejected", "failed", "cancelled", "withdrawn"})
 
 #: Metrics shown first in a results table when a result holds them (dotted paths into the
-#: flattened result dicts); anything else scalar follows, so no number is hidden.
-PREFERRED_COLUMNS = (
-    "drift.t_err_pct",
-    "drift.r_err_deg_per_m",
-    "t_err_pct",
-    "r_err_deg_per_m",
-    "ate.trans.rmse",
-    "ate_rmse_m",
-    "rpe.trans.rmse",
-    "rpe.rot_deg.rmse",
-    "n_tp_per_m",
-    "n_tp",
-    "n_fp",
-    "s_prf",
-    "coverage",
-    "matched",
-)
+#: flattened result dicts): the registry's board columns, then the number of matched poses;
+#: anything else scalar follows, so no number is hidden.
+PREFERRED_COLUMNS = (*result_table_paths(), "matched")
 
 
 class ApiError(UserError):

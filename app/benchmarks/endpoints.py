@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
+from app.benchmarks.metrics import RANK_METRICS
 from app.benchmarks.repository import BenchmarkRepository
-from app.benchmarks.schema import RANK_METRICS
 from app.benchmarks.schemas import BenchmarkRead, SessionRead, TrackRead
 from app.benchmarks.service import current_benchmark
 from app.core.deps import SessionDep

@@ -27,6 +27,8 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from app.benchmarks.errors import InvalidBenchmarkFile
+from app.benchmarks.kinds import TrackKind
+from app.benchmarks.metrics import DEFAULT_RANK_BY, RANK_METRICS, RANK_METRICS_BY_KIND
 from app.benchmarks.naming import LOCATION_RE, STAMP_FORMAT, split_session_name
 from app.scoring.geometry import T_C_CP
 
@@ -50,12 +52,6 @@ class Role(StrEnum):
     TEST = "test"
 
 
-class TrackKind(StrEnum):
-    ODOMETRY = "odometry"
-    MAPPING = "mapping"
-    PLACE_RECOGNITION = "place-recognition"
-
-
 AlignmentName = Literal["none", "se3", "sim3", "posyaw", "origin"]
 AssociationName = Literal["one-to-one", "nearest"]
 
@@ -63,29 +59,6 @@ DEFAULT_ALIGNMENT: dict[TrackKind, AlignmentName] = {
     TrackKind.ODOMETRY: "posyaw",
     TrackKind.MAPPING: "se3",
     TrackKind.PLACE_RECOGNITION: "none",
-}
-
-RANK_METRICS: dict[str, bool] = {
-    # metric key → higher is better. Keys name the aggregate figures the leaderboard computes.
-    "t_err_pct": False,  # pooled drift t_err over all segments of all sessions (§4.6)
-    "r_err_deg_per_m": False,
-    "ate_rmse_m": False,  # mean over sessions of ATE RMSE (§4.4)
-    "ate_median_m": False,
-    "rte_m": False,
-    "rre_deg": False,
-    "n_tp_per_m": True,  # pooled N_tp / L (§4.8)
-    "n_tp_per_s": True,
-    "s_prf": False,
-}
-DEFAULT_RANK_BY: dict[TrackKind, str] = {
-    TrackKind.ODOMETRY: "t_err_pct",
-    TrackKind.MAPPING: "ate_rmse_m",
-    TrackKind.PLACE_RECOGNITION: "n_tp_per_m",
-}
-RANK_METRICS_BY_KIND: dict[TrackKind, frozenset[str]] = {
-    TrackKind.ODOMETRY: frozenset({"t_err_pct", "r_err_deg_per_m", "ate_rmse_m", "rte_m", "rre_deg"}),
-    TrackKind.MAPPING: frozenset({"ate_rmse_m", "ate_median_m", "t_err_pct", "rte_m", "rre_deg"}),
-    TrackKind.PLACE_RECOGNITION: frozenset({"n_tp_per_m", "n_tp_per_s", "s_prf"}),
 }
 
 

@@ -3,16 +3,19 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel
 
 
 class ColumnRead(BaseModel):
+    """A board column as the metric registry (`app.benchmarks.metrics`) declares it."""
+
     key: str
     label: str
     unit: str
     higher_is_better: bool
+    better: Literal["lower", "higher"]
 
 
 class LeaderboardEntry(BaseModel):

@@ -1,8 +1,8 @@
 """Ranking (DESIGN §5): complete entries before incomplete ones, then by the track's ranking metric
 in its direction (entries without a value last), ties to the earlier submission (then lower id).
 
-Columns are the flat aggregate metrics written by `app.submissions.scoring`; each says whether
-lower or higher is better.
+Columns, their labels, units and directions, and the per-session ranking metric come from the
+metric registry (`app.benchmarks.metrics`), which also says where scoring stores each value.
 
 Versions (DESIGN §6: re-scoring keeps history, pages show where a number comes from): each entry is
 ranked on its results for the benchmark's current ground-truth version and the running scorer
@@ -23,68 +23,31 @@ from sqlalchemy.orm import Session
 
 from app.benchmarks import service as benchmarks
 from app.benchmarks.exceptions import TrackNotFound
+from app.benchmarks.kinds import TrackKind
+from app.benchmarks.metrics import COLUMNS, METRICS, RANK_METRICS, SESSION_COLUMNS, TRACKS, Column
 from app.benchmarks.repository import BenchmarkRepository
-from app.benchmarks.schema import RANK_METRICS, TrackKind
 from app.leaderboard.repository import LeaderboardRepository
 from app.models import ACTIVE_STATUSES, User, utcnow
 from app.scoring import SCORER_VERSION
 
 
-@dataclass(frozen=True)
-class Column:
-    key: str
-    label: str
-    unit: str
-    higher_is_better: bool
-
-
-COLUMNS: dict[TrackKind, tuple[Column, ...]] = {
-    TrackKind.ODOMETRY: (
-        Column("t_err_pct", "t_err", "%", False),
-        Column("r_err_deg_per_m", "r_err", "deg/m", False),
-        Column("ate_rmse_m", "ATE RMSE", "m", False),
-        Column("rte_m", "RTE (Δ)", "m", False),
-        Column("rre_deg", "RRE (Δ)", "deg", False),
-        Column("length_ref_m", "L_ref", "m", True),
-        Column("length_est_m", "L_est", "m", True),
-        Column("coverage", "coverage", "", True),
-    ),
-    TrackKind.MAPPING: (
-        Column("ate_rmse_m", "mean ATE RMSE", "m", False),
-        Column("ate_median_m", "median ATE RMSE", "m", False),
-        Column("rte_m", "RTE (Δ)", "m", False),
-        Column("rre_deg", "RRE (Δ)", "deg", False),
-        Column("robustness_auc", "robustness AUC", "", True),
-        Column("t_err_pct", "t_err", "%", False),
-        Column("coverage", "coverage", "", True),
-    ),
-    TrackKind.PLACE_RECOGNITION: (
-        Column("n_tp_per_m", "N_tp / L", "1/m", True),
-        Column("n_tp_per_s", "N_tp / t_n", "1/s", True),
-        Column("s_prf", "s_PRF", "", False),
-        Column("n_p", "N_p", "", True),
-        Column("n_fp", "N_fp", "", False),
-        Column("strict_n_tp_per_m", "strict N_tp / L", "1/m", True),
-        Column("recall_0", "recall (0.25 m, 2°)", "%", True),
-        Column("recall_1", "recall (0.5 m, 5°)", "%", True),
-        Column("recall_2", "recall (5 m, 10°)", "%", True),
-    ),
-}
-
-
 def column_values(kind: TrackKind, metrics: dict[str, Any]) -> dict[str, Any]:
     """The flat values of a track's columns from an aggregate's metrics."""
-    values: dict[str, Any] = {}
-    for column in COLUMNS[kind]:
-        if column.key == "robustness_auc":
-            values[column.key] = (metrics.get("robustness") or {}).get("auc")
-        elif column.key.startswith("recall_"):
-            percent = metrics.get("recall_percent") or []
-            index = int(column.key.removeprefix("recall_"))
-            values[column.key] = percent[index] if index < len(percent) else None
-        else:
-            values[column.key] = metrics.get(column.key)
-    return values
+    return {column.key: column.value(metrics) for column in COLUMNS[kind]}
+
+
+def column_reads(columns: tuple[Column, ...]) -> list[dict[str, Any]]:
+    """The API's description of a board's columns (`ColumnRead`)."""
+    return [
+        {
+            "key": c.key,
+            "label": c.label,
+            "unit": c.unit,
+            "higher_is_better": c.higher_is_better,
+            "better": c.better.value,
+        }
+        for c in columns
+    ]
 
 
 def sort_key(
@@ -191,53 +154,11 @@ def _leaderboard(
         "higher_is_better": higher,
         "gt_version": version.number if version is not None else None,
         "scorer_version": SCORER_VERSION,
-        "columns": [
-            {"key": c.key, "label": c.label, "unit": c.unit, "higher_is_better": c.higher_is_better}
-            for c in COLUMNS[kind]
-        ],
+        "columns": column_reads(COLUMNS[kind]),
         "entries": entries,
     }
     versions = {r[0].id: (r[1].gt_version_id, r[1].scorer_version) for r in rows}
     return _Board(board=board, versions=versions)
-
-
-def _get(metrics: dict[str, Any], *path: str) -> Any:
-    node: Any = metrics
-    for key in path:
-        if not isinstance(node, dict):
-            return None
-        node = node.get(key)
-    return node
-
-
-SESSION_COLUMNS: dict[TrackKind, tuple[tuple[Column, tuple[str, ...]], ...]] = {
-    kind: cols
-    for kinds, cols in (
-        (
-            (TrackKind.ODOMETRY, TrackKind.MAPPING),
-            (
-                (Column("t_err_pct", "t_err", "%", False), ("drift", "t_err_pct")),
-                (Column("r_err_deg_per_m", "r_err", "deg/m", False), ("drift", "r_err_deg_per_m")),
-                (Column("ate_rmse_m", "ATE RMSE", "m", False), ("ate", "trans", "rmse")),
-                (Column("rte_m", "RTE (Δ)", "m", False), ("rpe", "trans", "rmse")),
-                (Column("rre_deg", "RRE (Δ)", "deg", False), ("rpe", "rot_deg", "rmse")),
-                (Column("coverage", "coverage", "", True), ("coverage",)),
-            ),
-        ),
-        (
-            (TrackKind.PLACE_RECOGNITION,),
-            (
-                (Column("n_tp_per_m", "N_tp / L", "1/m", True), ("n_tp_per_m",)),
-                (Column("n_tp_per_s", "N_tp / t_n", "1/s", True), ("n_tp_per_s",)),
-                (Column("s_prf", "s_PRF", "", False), ("s_prf",)),
-                (Column("n_p", "N_p", "", True), ("n_p",)),
-                (Column("n_fp", "N_fp", "", False), ("n_fp",)),
-            ),
-        ),
-    )
-    for kind in kinds
-}
-SESSION_RANK_BY = {TrackKind.ODOMETRY: "t_err_pct", TrackKind.MAPPING: "ate_rmse_m"}
 
 
 def session_leaderboard(
@@ -261,12 +182,12 @@ def session_leaderboard(
         raise TrackNotFound(f"track {track_name!r} does not score a session {session_name!r}")
     results = LeaderboardRepository(db).session_results(ranked.versions, session.id)
     columns = SESSION_COLUMNS[kind]
-    rank_key = SESSION_RANK_BY.get(kind, benchmarks.track_spec(track).rank_by)
-    higher = next(c.higher_is_better for c, _ in columns if c.key == rank_key)
+    rank_key = TRACKS[kind].session_rank_key(benchmarks.track_spec(track).rank_by)
+    higher = METRICS[rank_key].higher_is_better
     rows = []
     for entry in board["entries"]:
         result = results.get(entry["submission_id"])
-        metrics = {c.key: _get(result.metrics, *path) if result else None for c, path in columns}
+        metrics = {c.key: c.value(result.metrics if result else None) for c in columns}
         rows.append(
             {
                 **entry,
@@ -286,9 +207,6 @@ def session_leaderboard(
         "session": session.name,
         "rank_by": rank_key,
         "higher_is_better": higher,
-        "columns": [
-            {"key": c.key, "label": c.label, "unit": c.unit, "higher_is_better": c.higher_is_better}
-            for c, _ in columns
-        ],
+        "columns": column_reads(columns),
         "entries": rows,
     }

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 from sqlalchemy.orm import Session
 
+from app.benchmarks import metrics as metric_registry
 from app.benchmarks import service as benchmarks
 from app.benchmarks.repository import BenchmarkRepository
 from app.benchmarks.schema import TrackKind
@@ -308,49 +309,18 @@ def _data_line_number(text: str, row: int) -> int | None:
 def _flat_trajectory_metrics(
     pooled: dict[str, Any], evals: list[TrajectoryEvaluation], spec: Any
 ) -> dict[str, Any]:
-    ate: dict[str, Any] = pooled["ate"]
-    rpe: dict[str, Any] = pooled["rpe"]
-    drift: dict[str, Any] = pooled["drift"]
+    """The stored aggregate of an odometry or mapping entry (its fields: `app.benchmarks.metrics`)."""
     rmse = np.array([e.ate_trans.rmse for e in evals])
     thresholds = [float(t) for t in spec.ate_thresholds_m]
     fractions = [float(np.mean(rmse < t)) for t in thresholds]
-    return {
-        "t_err_pct": drift.get("t_err_pct"),
-        "r_err_deg_per_m": drift.get("r_err_deg_per_m"),
-        "ate_rmse_m": ate["rmse_mean"],
-        "ate_median_m": ate["rmse_median"],
-        "ate_rot_deg": ate["rot_deg"]["rmse"],
-        "rte_m": rpe["trans"]["rmse"],
-        "rre_deg": rpe["rot_deg"]["rmse"],
-        "length_ref_m": pooled["length"]["ref_m"],
-        "length_est_m": pooled["length"]["est_m"],
-        "coverage": pooled["coverage"],
-        "robustness": {
-            "ate_thresholds_m": thresholds,
-            "fraction_below": fractions,
-            # Area under the fraction-vs-threshold step curve, normalised to [0, 1] (ETH3D-style).
-            "auc": float(np.mean(fractions)),
-        },
-        "pooled": pooled,
-    }
+    # Area under the fraction-vs-threshold step curve, normalised to [0, 1] (ETH3D-style).
+    robustness = metric_registry.robustness(thresholds, fractions, float(np.mean(fractions)))
+    return metric_registry.flatten_trajectory(pooled, robustness)
 
 
 def _flat_placerec_metrics(paper: dict[str, Any], strict: dict[str, Any]) -> dict[str, Any]:
-    recall = paper.get("recall")
-    return {
-        "n_tp_per_m": paper["n_tp_per_m"],
-        "n_tp_per_s": paper["n_tp_per_s"],
-        "s_prf": paper["s_prf_mean"],
-        "n_p": paper["n_p"],
-        "n_fp": paper["n_fp"],
-        "n_tp": paper["n_tp"],
-        "length_m": paper["length_m"],
-        "strict_n_tp_per_m": strict["n_tp_per_m"],
-        "strict_n_fp": strict["n_fp"],
-        "recall_percent": recall["percent"] if recall else None,
-        "pooled": paper,
-        "pooled_strict": strict,
-    }
+    """The stored aggregate of a place-recognition entry from both modes' pooled results."""
+    return metric_registry.flatten_place_recognition(paper, strict)
 
 
 def _series_blob(db: Session, submission: Submission, session: BenchmarkSession, evaluation: Any) -> int:
@@ -390,7 +360,7 @@ def _placerec_blob(
 
 
 def _rank_value(metrics: dict[str, Any], rank_by: str) -> float | None:
-    value = metrics.get(rank_by)
+    value = metric_registry.stored_value(metrics, rank_by)
     return float(value) if isinstance(value, int | float) and np.isfinite(value) else None
 
 
