@@ -4,19 +4,22 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from datetime import datetime
+from typing import cast
 
-from sqlalchemy import func, select, update
+from sqlalchemy import Row, and_, case, func, or_, select, update
 from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.orm import Session
 
 from app.models import (
     AggregateResult,
+    GroundTruthVersion,
     Method,
     QuotaCounter,
     RuleEvent,
     SessionResult,
     Submission,
     SubmissionStatus,
+    Track,
 )
 
 # Statuses that use up the normal quota: everything a user caused, except a system fault (`failed`),
@@ -48,6 +51,18 @@ class MethodRepository:
         self.db.flush()
         return method
 
+    def has_public_entry(self, method_id: int, now: datetime) -> bool:
+        """Whether any submission of the method is public and names it: published, not hidden,
+        not expired (`service.is_public`) and not anonymous."""
+        public = select(Submission.id).where(
+            Submission.method_id == method_id,
+            Submission.published.is_(True),
+            Submission.hidden.is_(False),
+            Submission.anonymous.is_(False),
+            or_(Submission.expires_at.is_(None), Submission.expires_at > now),
+        )
+        return bool(self.db.scalar(select(public.exists())))
+
 
 class SubmissionRepository:
     def __init__(self, db: Session) -> None:
@@ -70,11 +85,50 @@ class SubmissionRepository:
         self.db.flush()
         return submission
 
-    def of_user(self, user_id: int, *, track_id: int | None = None, limit: int = 200) -> Sequence[Submission]:
-        query = select(Submission).where(Submission.user_id == user_id)
+    def summaries_of_user(
+        self, user_id: int, scorer_version: str, *, track_id: int | None = None, limit: int = 200
+    ) -> Sequence[Row[Submission, str, str, float | None, bool | None]]:
+        """The user's newest submissions as rows (submission, track name, method name, rank value,
+        complete), in one statement. The results are those `service.results_of` picks: for the
+        current ground-truth version of the submission's benchmark and `scorer_version` when they
+        exist, otherwise the most recent ones (highest id); both None without results."""
+        current_gt = (
+            select(GroundTruthVersion.id)
+            .where(GroundTruthVersion.benchmark_id == Track.benchmark_id)
+            .order_by(GroundTruthVersion.number.desc())
+            .limit(1)
+            .correlate(Track)
+            .scalar_subquery()
+        )
+        current = and_(
+            AggregateResult.gt_version_id == current_gt, AggregateResult.scorer_version == scorer_version
+        )
+        chosen = (
+            select(
+                AggregateResult.submission_id.label("submission_id"),
+                func.coalesce(
+                    func.max(case((current, AggregateResult.id))), func.max(AggregateResult.id)
+                ).label("aggregate_id"),
+            )
+            .join(Submission, Submission.id == AggregateResult.submission_id)
+            .join(Track, Track.id == Submission.track_id)
+            .where(Submission.user_id == user_id)
+            .group_by(AggregateResult.submission_id)
+            .subquery()
+        )
+        query = (
+            select(Submission, Track.name, Method.name, AggregateResult.rank_value, AggregateResult.complete)
+            .join(Track, Track.id == Submission.track_id)
+            .join(Method, Method.id == Submission.method_id)
+            .outerjoin(chosen, chosen.c.submission_id == Submission.id)
+            .outerjoin(AggregateResult, AggregateResult.id == chosen.c.aggregate_id)
+            .where(Submission.user_id == user_id)
+        )
         if track_id is not None:
             query = query.where(Submission.track_id == track_id)
-        return self.db.scalars(query.order_by(Submission.id.desc()).limit(limit)).all()
+        rows = self.db.execute(query.order_by(Submission.id.desc()).limit(limit)).all()
+        # The outer join leaves rank value and completeness NULL for a submission without results.
+        return cast(Sequence[Row[Submission, str, str, float | None, bool | None]], rows)
 
     def created_since(
         self, user_id: int, track_id: int, since: datetime, statuses: Sequence[str]

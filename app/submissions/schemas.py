@@ -92,3 +92,37 @@ class SubmissionSummary(BaseModel):
     finished_at: datetime | None
     rank_value: float | None
     complete: bool | None
+
+
+class MethodRead(BaseModel):
+    id: int
+    name: str
+    setting: str
+    monocular: bool
+    description: str
+    runtime_s: float | None
+    hardware: str
+    paper_url: str
+    code_url: str
+
+
+class ModerationUpdate(BaseModel):
+    hidden: bool | None = None
+    flagged: bool | None = None
+    verified: bool | None = None
+    is_baseline: bool | None = None
+
+
+class RescoreRequest(BaseModel):
+    track: str | None = None
+    force: bool = False
+
+
+class RescoreQueued(BaseModel):
+    queued: list[int]
+
+
+class QueueStatusRead(BaseModel):
+    submissions: dict[str, int]
+    finished_last_hour: int
+    finished_last_day: int

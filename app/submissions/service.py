@@ -8,7 +8,6 @@ is published, not hidden and not expired, and never learn the owner of an anonym
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 from typing import Any, BinaryIO
@@ -254,11 +253,6 @@ def withdraw(db: Session, submission_id: int, user: User, *, now: datetime | Non
     return submission
 
 
-def list_mine(db: Session, user: User, *, track: str | None = None) -> Sequence[Submission]:
-    track_id = get_track(db, track).id if track else None
-    return SubmissionRepository(db).of_user(user.id, track_id=track_id)
-
-
 # ---- sweeper -------------------------------------------------------------------------------------
 
 
@@ -403,7 +397,6 @@ __all__ = [
     "SweepResult",
     "create_submission",
     "get_visible",
-    "list_mine",
     "publish",
     "request_rescore",
     "requeue_lost",
@@ -442,14 +435,3 @@ def moderate(
             )
         )
     return submission
-
-
-def queue_status(db: Session, *, now: datetime | None = None) -> dict[str, Any]:
-    """Counts per status and the number finished in the last hour and day (the status page)."""
-    now = now or utcnow()
-    repo = SubmissionRepository(db)
-    return {
-        "submissions": repo.count_by_status(),
-        "finished_last_hour": repo.finished_since(now - timedelta(hours=1)),
-        "finished_last_day": repo.finished_since(now - timedelta(days=1)),
-    }
