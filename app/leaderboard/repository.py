@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from datetime import datetime
 
-from sqlalchemy import ColumnElement, Row, and_, case, func, or_, select
+from sqlalchemy import ColumnElement, Row, and_, or_, select
 from sqlalchemy.orm import Session
 
 from app.models import (
@@ -17,6 +17,7 @@ from app.models import (
     SubmissionStatus,
     User,
 )
+from app.submissions.repository import shown_aggregates
 
 # Statuses whose latest results stay on the leaderboard: scored, and a previously scored entry that
 # is being re-scored (queued/running again) or whose re-score failed for a system fault (`failed`:
@@ -55,18 +56,7 @@ class LeaderboardRepository:
         current = and_(
             AggregateResult.gt_version_id == gt_version_id, AggregateResult.scorer_version == scorer_version
         )
-        chosen = (
-            select(
-                AggregateResult.submission_id.label("submission_id"),
-                func.coalesce(
-                    func.max(case((current, AggregateResult.id))), func.max(AggregateResult.id)
-                ).label("aggregate_id"),
-            )
-            .join(Submission, Submission.id == AggregateResult.submission_id)
-            .where(Submission.track_id == track_id)
-            .group_by(AggregateResult.submission_id)
-            .subquery()
-        )
+        chosen = shown_aggregates(current, Submission.track_id == track_id)
         visible: ColumnElement[bool] = Submission.published.is_(True)
         if include_private_of is not None:
             visible = or_(visible, Submission.user_id == include_private_of)

@@ -6,7 +6,7 @@ from collections.abc import Sequence
 from datetime import datetime
 from typing import cast
 
-from sqlalchemy import Row, and_, case, func, or_, select, update
+from sqlalchemy import ColumnElement, Row, Subquery, and_, case, func, or_, select, update
 from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.orm import Session
 
@@ -31,6 +31,26 @@ QUOTA_STATUSES = (
     SubmissionStatus.SCORED,
     SubmissionStatus.WITHDRAWN,
 )
+
+
+def shown_aggregates(current: ColumnElement[bool], *where: ColumnElement[bool]) -> Subquery:
+    """Per submission matching `where` (on `Submission` and its `Track`), the id of the aggregate
+    it is shown and ranked with: the one meeting `current` (the current ground-truth and scorer
+    versions) when it exists, otherwise its most recent one (highest id: a scoring run replaces its
+    rows). Columns `submission_id`, `aggregate_id`; submissions without results have no row."""
+    return (
+        select(
+            AggregateResult.submission_id.label("submission_id"),
+            func.coalesce(func.max(case((current, AggregateResult.id))), func.max(AggregateResult.id)).label(
+                "aggregate_id"
+            ),
+        )
+        .join(Submission, Submission.id == AggregateResult.submission_id)
+        .join(Track, Track.id == Submission.track_id)
+        .where(*where)
+        .group_by(AggregateResult.submission_id)
+        .subquery()
+    )
 
 
 class MethodRepository:
@@ -103,19 +123,7 @@ class SubmissionRepository:
         current = and_(
             AggregateResult.gt_version_id == current_gt, AggregateResult.scorer_version == scorer_version
         )
-        chosen = (
-            select(
-                AggregateResult.submission_id.label("submission_id"),
-                func.coalesce(
-                    func.max(case((current, AggregateResult.id))), func.max(AggregateResult.id)
-                ).label("aggregate_id"),
-            )
-            .join(Submission, Submission.id == AggregateResult.submission_id)
-            .join(Track, Track.id == Submission.track_id)
-            .where(Submission.user_id == user_id)
-            .group_by(AggregateResult.submission_id)
-            .subquery()
-        )
+        chosen = shown_aggregates(current, Submission.user_id == user_id)
         query = (
             select(Submission, Track.name, Method.name, AggregateResult.rank_value, AggregateResult.complete)
             .join(Track, Track.id == Submission.track_id)

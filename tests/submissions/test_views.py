@@ -4,6 +4,7 @@ submissions costs the same number of SQL statements however many rows it holds."
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -14,9 +15,14 @@ from sqlalchemy import event
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session
 
+from app.core.queue import TaskBuffer
 from app.models import Submission
+from app.submissions import service, views
+from app.submissions.exceptions import SubmissionNotFound
 from app.submissions.scoring import score_submission
+from app.submissions.service import request_rescore
 from tests.service_helpers import (
+    TEST_SESSIONS,
     load_tiny,
     make_user,
     submit,
@@ -121,3 +127,64 @@ def test_my_submissions_cost_the_same_statements_for_two_rows_and_for_eight(
         assert (row["status"], row["complete"] is not None, row["rank_value"] is not None) == (
             ("scored", True, True) if i % 2 == 0 else ("queued", False, False)
         )
+
+
+def test_my_submissions_show_the_results_of_the_current_versions_else_the_latest(
+    tiny: Session, tmp_path: Path
+) -> None:
+    db = tiny
+    user = make_user(db)
+    rescored, kept = (submit(db, user, trajectory_archive(scale=s), method=f"m{s}") for s in (1.02, 1.04))
+    for sub in (rescored, kept):
+        assert score_submission(db, sub.id, worker_id="w").action == "scored"
+        db.commit()
+    before = {row.id: row.rank_value for row in views.my_submissions(db, user)}
+    load_tiny(db, tmp_path / "bench2", gt_phase=0.02)  # ground truth version 2
+    assert request_rescore(db, TaskBuffer()) == [rescored.id, kept.id]
+    db.commit()
+    assert score_submission(db, rescored.id, worker_id="w").action == "scored"
+    db.commit()
+
+    rows = {row.id: row for row in views.my_submissions(db, user)}
+    for sub in (rescored, kept):
+        aggregate, _ = service.results_of(db, sub)
+        assert aggregate is not None and rows[sub.id].rank_value == aggregate.rank_value
+    assert rows[kept.id].rank_value == before[kept.id] and rows[kept.id].status == "queued"
+    assert rows[rescored.id].rank_value != before[rescored.id]  # the version-2 numbers
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        rows[kept.id].rank_value = 0.0  # type: ignore[misc]
+
+
+def test_the_submission_view_names_the_owner_of_an_anonymous_entry_only_to_who_may_manage_it(
+    tiny: Session,
+) -> None:
+    db = tiny
+    owner, stranger, admin = (
+        make_user(db, "owner"),
+        make_user(db, "stranger"),
+        make_user(db, "root", admin=True),
+    )
+    sub = submit(db, owner, trajectory_archive(), anonymous=True)
+    assert score_submission(db, sub.id, worker_id="w").action == "scored"
+    db.commit()
+    with pytest.raises(SubmissionNotFound):  # private until published, to anyone else
+        views.submission_view(db, sub.id, stranger)
+    views.publish_submission(db, sub.id, owner)
+    db.commit()
+
+    seen = {
+        who: views.submission_view(db, sub.id, user) for who, user in (("owner", owner), ("admin", admin))
+    }
+    seen["stranger"] = views.submission_view(db, sub.id, stranger)
+    seen["anyone"] = views.submission_view(db, sub.id, None)
+    assert {who: (v.owner, v.can_manage) for who, v in seen.items()} == {
+        "owner": ("owner", True),
+        "admin": ("owner", True),
+        "stranger": (None, False),
+        "anyone": (None, False),
+    }
+    view = seen["anyone"]
+    assert view.results is not None and sorted(view.results.sessions) == sorted(TEST_SESSIONS)
+    assert view.history == () and view.method_id == sub.method_id
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        view.owner = "owner"  # type: ignore[misc]
