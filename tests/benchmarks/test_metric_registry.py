@@ -221,3 +221,57 @@ def test_scoring_stores_the_registry_fields_and_the_boards_show_the_registry_col
             c.key: lookup(row.metrics, METRICS[c.key].session) for c in SESSION_COLUMNS[kind]
         }
         assert all(isinstance(v, float | int) for v in entry["metrics"].values()), entry["metrics"]
+
+
+# ---- the documentation -----------------------------------------------------------------------------
+
+DOC = ROOT / "docs" / "metrics-leaderboard.md"
+BEGIN, END = "<!-- registry:begin -->", "<!-- registry:end -->"
+
+
+def registry_markdown() -> str:
+    """The registry as the tables of docs/metrics-leaderboard.md (between its markers)."""
+    lines: list[str] = []
+    for kind, track in TRACKS.items():
+        others = ", ".join(f"`{k}`" for k in track.rankable[1:])
+        lines += [
+            "",
+            f"### {kind.value}",
+            "",
+            f"Ranked by `{track.rank_by}` unless the track sets `rank_by` (one of {others}).",
+            "",
+            "| column | label | unit | better | definition |",
+            "| --- | --- | --- | --- | --- |",
+        ]
+        for column in track.columns:
+            metric = METRICS[column.key]
+            unit = column.unit or "–"
+            lines.append(
+                f"| `{column.key}` | {column.label} | {unit} | {column.better.value} | {metric.definition} |"
+            )
+        session_keys = ", ".join(f"`{c.key}`" for c in track.session_columns)
+        rank = f"`{track.session_rank_by}`" if track.session_rank_by else "the track's own ranking metric"
+        lines += ["", f"Per session: {session_keys}; ranked by {rank}."]
+    shown = {c.key for t in TRACKS.values() for c in t.columns}
+    lines += [
+        "",
+        "### Stored beside the columns",
+        "",
+        "| key | label | unit | definition |",
+        "| --- | --- | --- | --- |",
+        *(
+            f"| `{m.key}` | {m.label} | {m.unit or '–'} | {m.definition} |"
+            for m in METRICS.values()
+            if m.key not in shown
+        ),
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def test_the_leaderboard_metrics_page_shows_the_registry() -> None:
+    text = DOC.read_text(encoding="utf-8")
+    documented = text.split(BEGIN, 1)[1].split(END, 1)[0]
+    assert documented == registry_markdown(), (
+        f"docs/metrics-leaderboard.md is out of date; put this between its markers:\n{registry_markdown()}"
+    )
