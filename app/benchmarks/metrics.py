@@ -25,7 +25,7 @@ Pure: the standard library and `TrackKind` only, so the CLI client can import it
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import StrEnum
 from types import MappingProxyType
 from typing import Any
@@ -66,7 +66,7 @@ class Metric:
     definition: str
     source: KeyPath | None = None
     session: KeyPath | None = None
-    stored: KeyPath = field(default=())
+    stored: KeyPath = ()  # () stands for (key,)
 
     def __post_init__(self) -> None:
         if not self.stored:
@@ -99,7 +99,7 @@ class Column:
 @dataclass(frozen=True)
 class AggregateField:
     """One top-level entry of the flat aggregate: its key and where scoring takes it from
-    (None: scoring computes it and passes it to `flatten`)."""
+    (None: scoring computes it and hands it to `flatten_trajectory`)."""
 
     key: str
     source: KeyPath | None
@@ -108,11 +108,13 @@ class AggregateField:
 # ---- the metrics ---------------------------------------------------------------------------------
 
 ROBUSTNESS = "robustness"
+_AUC = "auc"
 RECALL_PERCENT = "recall_percent"
 POOLED = "pooled"
 POOLED_STRICT = "pooled_strict"
 # The absolute-recall thresholds (m, deg) of the long-term visual localization benchmark (§4.8), in
-# the order of `recall.percent`.
+# the order of `recall.percent`: the scorer's `RECALL_THRESHOLDS`, restated so that this module stays
+# free of numpy (a test holds the two equal).
 RECALL_THRESHOLDS = ((0.25, 2.0), (0.5, 5.0), (5.0, 10.0))
 
 _LOWER, _HIGHER = Better.LOWER, Better.HIGHER
@@ -216,7 +218,7 @@ _TRAJECTORY_METRICS = (
         _HIGHER,
         "area under the curve of the fraction of sessions whose ATE RMSE is below each of the "
         "track's thresholds, normalised to [0, 1] (ETH3D-style)",
-        stored=(ROBUSTNESS, "auc"),
+        stored=(ROBUSTNESS, _AUC),
     ),
 )
 
@@ -323,7 +325,7 @@ METRICS: Mapping[str, Metric] = MappingProxyType(
 
 def robustness(thresholds_m: list[float], fraction_below: list[float], auc: float) -> dict[str, Any]:
     """The stored `robustness` field: fraction of sessions under each ATE threshold and its area."""
-    return {"ate_thresholds_m": thresholds_m, "fraction_below": fraction_below, "auc": auc}
+    return {"ate_thresholds_m": thresholds_m, "fraction_below": fraction_below, _AUC: auc}
 
 
 # ---- the tracks ----------------------------------------------------------------------------------

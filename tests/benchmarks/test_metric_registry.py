@@ -20,6 +20,7 @@ from app.benchmarks.metrics import (
     POOLED,
     POOLED_STRICT,
     RANK_METRICS,
+    RECALL_THRESHOLDS,
     SESSION_COLUMNS,
     TRACKS,
     Better,
@@ -80,6 +81,17 @@ def test_ranking_direction_and_defaults_come_from_the_registry(kind: TrackKind) 
         assert key in {c.key for c in track.columns}, f"{kind} ranks by {key}, which it does not show"
         assert track.session_rank_key(key) in {c.key for c in track.session_columns}
     assert METRICS["t_err_pct"].better is Better.LOWER and METRICS["n_tp_per_m"].better is Better.HIGHER
+
+
+def test_the_recall_columns_are_the_scorers_thresholds() -> None:
+    from app.scoring.placerec import RECALL_THRESHOLDS as SCORER_THRESHOLDS
+
+    assert RECALL_THRESHOLDS == SCORER_THRESHOLDS
+    assert [c.label for c in COLUMNS[TrackKind.PLACE_RECOGNITION] if c.key.startswith("recall_")] == [
+        "recall (0.25 m, 2°)",
+        "recall (0.5 m, 5°)",
+        "recall (5 m, 10°)",
+    ]
 
 
 def test_lookup_follows_keys_and_indices_and_gives_none_where_a_step_is_missing() -> None:
