@@ -20,9 +20,6 @@ PENDING_EDGES_REMOVED_BY_OTHER_BRANCHES: frozenset[tuple[str, str]] = frozenset(
         # RANKED_STATUSES, imported from the leaderboard, is to get its one definition in app/models
         # (issue 8 item 1, branch "lifecycle"; the leaderboard side is branch "views").
         ("app.submissions.service", "app.leaderboard.repository"),
-        # current_benchmark is to move into app/benchmarks with the other benchmark lookups (issue 8
-        # item 2, branch "views").
-        ("app.benchmarks.endpoints", "app.submissions.service"),
     }
 )
 

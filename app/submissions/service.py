@@ -8,27 +8,25 @@ is published, not hidden and not expired, and never learn the owner of an anonym
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 from typing import Any, BinaryIO
 
 from sqlalchemy.orm import Session
 
+from app.benchmarks.exceptions import NoBenchmark
 from app.benchmarks.repository import BenchmarkRepository
-from app.benchmarks.service import track_rules
+from app.benchmarks.service import current_benchmark, get_track, track_rules, track_session_names
 from app.core import storage
 from app.core.queue import TaskBuffer
 from app.core.settings import Settings
 from app.leaderboard.repository import RANKED_STATUSES
 from app.models import (
     ACTIVE_STATUSES,
-    Benchmark,
     Method,
     RuleEvent,
     Submission,
     SubmissionStatus,
-    Track,
     User,
     utcnow,
 )
@@ -40,9 +38,7 @@ from app.submissions.exceptions import (
     InvalidArchive,
     InvalidSubmission,
     InvalidTransition,
-    NoBenchmark,
     SubmissionNotFound,
-    TrackNotFound,
     UploadTooLarge,
 )
 from app.submissions.quota import (
@@ -67,26 +63,6 @@ TERMINAL_STATUSES = (
     SubmissionStatus.CANCELLED,
     SubmissionStatus.WITHDRAWN,
 )
-
-
-def current_benchmark(db: Session) -> Benchmark:
-    benchmark = BenchmarkRepository(db).the_only()
-    if benchmark is None:
-        raise NoBenchmark("no benchmark is loaded yet (host: `drivebench dataset load BENCH`)")
-    return benchmark
-
-
-def get_track(db: Session, name: str) -> Track:
-    benchmark = current_benchmark(db)
-    track = BenchmarkRepository(db).track_by_name(benchmark.id, name)
-    if track is None:
-        known = ", ".join(t.name for t in BenchmarkRepository(db).tracks(benchmark.id)) or "none"
-        raise TrackNotFound(f"no track {name!r} (tracks: {known})")
-    return track
-
-
-def track_session_names(db: Session, track: Track) -> list[str]:
-    return [entry.session.name for entry in BenchmarkRepository(db).track_entries(track.id)]
 
 
 def _method_for(db: Session, user: User, form: SubmissionCreate) -> Method:
@@ -281,11 +257,6 @@ def withdraw(db: Session, submission_id: int, user: User, *, now: datetime | Non
     return submission
 
 
-def list_mine(db: Session, user: User, *, track: str | None = None) -> Sequence[Submission]:
-    track_id = get_track(db, track).id if track else None
-    return SubmissionRepository(db).of_user(user.id, track_id=track_id)
-
-
 # ---- sweeper -------------------------------------------------------------------------------------
 
 
@@ -429,9 +400,7 @@ __all__ = [
     "CreatedSubmission",
     "SweepResult",
     "create_submission",
-    "get_track",
     "get_visible",
-    "list_mine",
     "publish",
     "request_rescore",
     "requeue_lost",
@@ -470,14 +439,3 @@ def moderate(
             )
         )
     return submission
-
-
-def queue_status(db: Session, *, now: datetime | None = None) -> dict[str, Any]:
-    """Counts per status and the number finished in the last hour and day (the status page)."""
-    now = now or utcnow()
-    repo = SubmissionRepository(db)
-    return {
-        "submissions": repo.count_by_status(),
-        "finished_last_hour": repo.finished_since(now - timedelta(hours=1)),
-        "finished_last_day": repo.finished_since(now - timedelta(days=1)),
-    }
