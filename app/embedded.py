@@ -43,6 +43,7 @@ from typing import IO, Any
 from urllib.parse import unquote, urlsplit
 
 from app.core.errors import UserError
+from app.core.multiproc import fresh_metrics_dir
 
 DEFAULT_DATA_DIR = Path("drivebench-data")
 ADMIN_NAME = "admin"
@@ -51,7 +52,7 @@ DEMO_PRESET = "demo"
 
 #: Seconds a child gets between SIGTERM and SIGKILL on shutdown.
 STOP_GRACE_S = 10.0
-#: Seconds `serve` waits for the API to answer /api/v1/health before giving up.
+#: Seconds `serve` waits for the API to answer /api/v1/health/ready before giving up.
 HEALTH_TIMEOUT_S = 90.0
 #: A child that exits sooner than this after starting counts as a crash loop step.
 FAST_EXIT_S = 10.0
@@ -164,6 +165,8 @@ def child_environment(config: EmbeddedConfig, base: Mapping[str, str] | None = N
             "BROKER_URL": config.broker_url,
             "SECRET_KEY": secret_key(config.data_dir),
             "PYTHONUNBUFFERED": "1",
+            # One metrics folder for all children: the API's /-/metrics shows the workers' too.
+            "PROMETHEUS_MULTIPROC_DIR": str(fresh_metrics_dir(config.data_dir / "metrics")),
         }
     )
     env.setdefault("ENVIRONMENT", "development")
@@ -552,7 +555,7 @@ def wait_for_health(url: str, api: Child, timeout_s: float, should_stop: Callabl
         if not api.running and api.fast_exits >= MAX_FAST_API_EXITS:
             return False
         with contextlib.suppress(httpx.HTTPError):
-            if httpx.get(f"{url}/api/v1/health", timeout=2.0).status_code == 200:
+            if httpx.get(f"{url}/api/v1/health/ready", timeout=2.0).status_code == 200:
                 return True
         time.sleep(0.3)
     return False

@@ -15,9 +15,8 @@ import logging
 import uuid
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from typing import Any
 
-from fastapi import APIRouter, FastAPI, Request
+from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import ValidationError
@@ -26,10 +25,14 @@ from sqlalchemy.exc import TimeoutError as PoolTimeout
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from app.core.db import Database, ping
+from app.core.db import Database
 from app.core.errors import HTTPError, UserError
+from app.core.logs import configure_logging
+from app.core.observability import RequestObservability
 from app.core.queue import TaskQueue
 from app.core.settings import Settings, get_settings
+from app.operations import events as submission_events
+from app.operations.endpoints import health_router, metrics_router
 from app.scoring.errors import ScoringError
 
 log = logging.getLogger(__name__)
@@ -172,39 +175,13 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(Exception, internal_error)
 
 
-def health_router() -> APIRouter:
-    router = APIRouter(tags=["health"])
-
-    @router.get("/health")
-    def health(request: Request) -> JSONResponse:
-        """`{"database": "ok"|error, "broker": "ok"|error, "workers": n}`; 503 when the database is down."""
-        database: Database = request.app.state.database
-        queue: TaskQueue = request.app.state.queue
-        settings: Settings = request.app.state.settings
-        body: dict[str, Any] = {}
-        try:
-            with database.session() as db:
-                ping(db)
-            body["database"] = "ok"
-        except Exception as exc:
-            body["database"] = f"error: {type(exc).__name__}"
-        try:
-            queue.ping_broker()
-            body["broker"] = "ok"
-            body["workers"] = queue.count_workers(settings.worker_ping_timeout_s)
-        except Exception as exc:
-            body["broker"] = f"error: {type(exc).__name__}"
-            body["workers"] = 0
-        return JSONResponse(body, status_code=200 if body["database"] == "ok" else 503)
-
-    return router
-
-
 def create_app(
     settings: Settings | None = None, *, database: Database | None = None, queue: TaskQueue | None = None
 ) -> FastAPI:
     """The application for `settings` (default: the environment's)."""
     settings = settings or get_settings()
+    configure_logging(settings, "api")
+    submission_events.install()
     database = database or Database(settings.database_url, echo=settings.sql_echo)
     queue = queue or TaskQueue(settings.broker_url)
 
@@ -240,4 +217,6 @@ def create_app(
         max_bytes=settings.max_upload_bytes + MULTIPART_OVERHEAD_BYTES,
         prefixes=(f"{API_PREFIX}/submissions",),
     )
+    app.include_router(metrics_router())
+    app.add_middleware(RequestObservability)  # outermost: ids, one log line and metrics per request
     return app

@@ -34,7 +34,7 @@ from celery.signals import worker_process_init, worker_process_shutdown
 
 from app.core.settings import Settings, get_settings
 from app.embedded import filesystem_transport_options
-from worker import tasks
+from worker import observability, tasks
 from worker.runtime import process_database
 from worker.tasks import SWEEP_TASK
 
@@ -85,7 +85,9 @@ def celery_config(settings: Settings) -> dict[str, Any]:
         "worker_cancel_long_running_tasks_on_connection_loss": True,
         "task_soft_time_limit": soft,
         "task_time_limit": hard,
-        "worker_send_task_events": False,
+        # Task events (and `task_send_sent_event` on the senders) let Flower follow tasks live.
+        "worker_send_task_events": True,
+        "task_send_sent_event": True,
         "worker_hijack_root_logger": False,
         "beat_schedule": {
             "sweep-submissions": {"task": SWEEP_TASK, "schedule": sweep_interval_s},
@@ -114,3 +116,4 @@ def _dispose_process_database(**_kwargs: Any) -> None:
 
 
 app = create_celery_app()
+__all__ = ["app", "observability"]  # observability: signal handlers, connected on import

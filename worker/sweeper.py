@@ -26,7 +26,9 @@ from datetime import UTC, datetime
 from typing import Any
 
 from app.core.db import Database
+from app.core.observability import count_sweep
 from app.core.settings import Settings, get_settings
+from app.operations.events import setup_process_logs
 
 logger = logging.getLogger("worker.sweeper")
 
@@ -77,6 +79,7 @@ def sweep_once(
     )
     if not report.empty:
         logger.info("sweep: %s", report.to_dict())
+    count_sweep(resent=len(report.resent), failed=len(report.failed), send_errors=len(report.send_errors))
     return report
 
 
@@ -111,7 +114,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.interval <= 0:
         parser.error(f"--interval {args.interval}: must be positive")
-    logging.basicConfig(level=logging.INFO, format="[%(asctime)s: %(levelname)s/sweeper] %(message)s")
+    setup_process_logs(get_settings(), "sweeper")
 
     from worker.celery_app import create_celery_app
     from worker.tasks import SCORE_TASK

@@ -41,11 +41,11 @@ def celery_worker_argv(args: argparse.Namespace) -> list[str]:
         args.loglevel,
         "--concurrency",
         str(args.concurrency),
-        # Gossip/mingle/event heartbeats are cluster chatter the service does not use (health pings
-        # workers directly); they cost a broadcast round per worker start.
+        # Gossip and mingle are cluster chatter the service does not use; they cost a broadcast round
+        # per worker start. Event heartbeats stay on: Flower shows a worker online by them (health
+        # counts workers from the heartbeat rows they write to the database).
         "--without-gossip",
         "--without-mingle",
-        "--without-heartbeat",
     ]
     if args.hostname:
         argv += ["--hostname", args.hostname]
@@ -89,6 +89,10 @@ def run_serve(args: argparse.Namespace) -> int:
 def run_api(args: argparse.Namespace) -> int:
     import uvicorn
 
+    from app.core.multiproc import ensure_metrics_dir
+
+    ensure_metrics_dir("api")  # uvicorn's worker processes add up in one scrape
+
     uvicorn.run(
         "app.main:create_app",
         factory=True,
@@ -103,10 +107,16 @@ def run_api(args: argparse.Namespace) -> int:
 
 
 def run_worker(args: argparse.Namespace) -> int:
+    from app.core.multiproc import ensure_metrics_dir
+
+    ensure_metrics_dir("worker")  # the pool processes add up in the metrics the worker serves
     return _exec(celery_worker_argv(args))
 
 
 def run_sweeper(args: argparse.Namespace) -> int:
+    from app.core.multiproc import ensure_metrics_dir
+
+    ensure_metrics_dir("sweeper")
     if args.beat:
         return _exec(celery_beat_argv(args))
     return _exec(sweeper_loop_argv(args))

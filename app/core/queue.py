@@ -39,6 +39,7 @@ class TaskQueue:
                 app.conf.update(
                     task_serializer="json",
                     accept_content=["json"],
+                    task_send_sent_event=True,  # Flower sees a task from the moment it is sent
                     task_publish_retry=True,
                     task_publish_retry_policy={"max_retries": 3, "interval_start": 0.2, "interval_step": 0.5},
                     broker_connection_retry_on_startup=True,

@@ -11,6 +11,7 @@ from __future__ import annotations
 from enum import StrEnum
 from functools import lru_cache
 from pathlib import Path
+from typing import Literal
 
 from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -61,6 +62,15 @@ class Settings(BaseSettings):
     # Health check: how long to wait for Celery workers to answer a ping, in seconds.
     worker_ping_timeout_s: float = Field(default=1.0, gt=0)
 
+    # Operations (docs/operations.md). Workers write a heartbeat row every `heartbeat_interval_s`
+    # (health counts a worker alive for 3 intervals); logs are one line per event, JSON or text
+    # ("" = JSON in production, text otherwise); a worker serves its Prometheus metrics on
+    # `worker_metrics_port` (0 = off; the embedded default shares the API's metrics folder instead).
+    heartbeat_interval_s: float = Field(default=10.0, gt=0)
+    log_format: Literal["json", "text", ""] = ""
+    log_level: str = "INFO"
+    worker_metrics_port: int = Field(default=0, ge=0, le=65535)
+
     @model_validator(mode="after")
     def _defaults_and_secret(self) -> Settings:
         if not self.database_url:
@@ -77,6 +87,12 @@ class Settings(BaseSettings):
                 "`python -c 'import secrets; print(secrets.token_urlsafe(48))'`)"
             )
         return self
+
+    @property
+    def json_logs(self) -> bool:
+        if self.log_format:
+            return self.log_format == "json"
+        return self.environment == Environment.PRODUCTION
 
     @property
     def is_sqlite(self) -> bool:

@@ -21,6 +21,7 @@ from app.models.submissions import (
     Submission,
     SubmissionStatus,
 )
+from app.models.workers import WorkerHeartbeat
 
 __all__ = [
     "ACTIVE_STATUSES",
@@ -42,5 +43,6 @@ __all__ = [
     "TrackSession",
     "UTCDateTime",
     "User",
+    "WorkerHeartbeat",
     "utcnow",
 ]

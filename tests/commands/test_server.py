@@ -31,7 +31,8 @@ def test_worker_runs_celery_with_this_interpreter_and_the_worker_app() -> None:
     assert argv[:6] == [sys.executable, "-m", "celery", "-A", "worker.celery_app", "worker"]
     assert argv[argv.index("--concurrency") + 1] == "4"
     assert argv[argv.index("--hostname") + 1] == "w1@%h"
-    assert {"--without-gossip", "--without-mingle", "--without-heartbeat"} <= set(argv)
+    assert {"--without-gossip", "--without-mingle"} <= set(argv)
+    assert "--without-heartbeat" not in argv  # Flower needs the event heartbeats
     default = server.celery_worker_argv(_parse("worker"))
     assert "--hostname" not in default and default[default.index("--concurrency") + 1] == "1"
 
