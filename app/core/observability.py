@@ -125,9 +125,16 @@ def count_sweep(*, resent: int, failed: int, send_errors: int) -> None:
 
 
 def _route_template(scope: Scope) -> str:
-    route = scope.get("route")
-    path = getattr(route, "path", None)
-    return str(path) if path else UNMATCHED_ROUTE
+    """The matched route's template (`/api/v1/submissions/{submission_id}`), rebuilt from the path
+    and its parameters so it does not depend on how the router nests prefixes; `<unmatched>` when
+    no route matched (a 404 from the router), so random paths never create label values."""
+    if scope.get("route") is None and scope.get("endpoint") is None:
+        return UNMATCHED_ROUTE
+    template = str(scope.get("path", ""))
+    for name, value in (scope.get("path_params") or {}).items():
+        segment = re.escape(str(value))
+        template = re.sub(rf"(?<=/){segment}(?=/|$)", "{" + str(name) + "}", template, count=1)
+    return template
 
 
 def _request_id(scope: Scope) -> str:
