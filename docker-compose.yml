@@ -69,20 +69,39 @@ services:
         condition: service_completed_successfully
       redis:
         condition: service_healthy
+    # Readiness (database and broker reachable) answers in milliseconds; liveness is
+    # /api/v1/health/live. Prometheus scrapes http://api:8000/-/metrics.
     healthcheck:
       test:
         - CMD
         - python
         - -c
-        - "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/api/v1/health', timeout=5)"
+        - "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/api/v1/health/ready', timeout=1)"
       interval: 10s
-      timeout: 10s
-      retries: 10
+      timeout: 2s
+      retries: 6
+      start_period: 20s
 
   worker:
     # Scalable: no container name, no published port (`docker compose up --scale worker=N`).
     <<: *app
     command: ["drivebench", "worker", "--concurrency", "2"]
+    # Each worker serves its own metrics (all its pool processes) on WORKER_METRICS_PORT for
+    # Prometheus (discover the replicas by DNS: `tasks.worker` / `worker` on the compose network);
+    # the healthcheck asks the same port, so a hung main process is seen as unhealthy.
+    environment:
+      <<: *app-environment
+      WORKER_METRICS_PORT: "9101"
+    healthcheck:
+      test:
+        - CMD
+        - python
+        - -c
+        - "import urllib.request; urllib.request.urlopen('http://127.0.0.1:9101/metrics', timeout=1)"
+      interval: 15s
+      timeout: 2s
+      retries: 4
+      start_period: 30s
     # Celery's warm shutdown lets a running task finish: the grace period exceeds the task's hard
     # time limit (2/3 of LEASE_S = 600 s by default), so a stop never kills a task mid-way.
     stop_grace_period: 660s

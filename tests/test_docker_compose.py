@@ -136,3 +136,37 @@ def test_a_worker_stop_waits_longer_than_the_task_hard_time_limit(
     _, hard_s, _ = time_limits_s(Settings(lease_s=lease_s))
     grace = str(services["worker"]["stop_grace_period"])
     assert grace.endswith("s") and float(grace[:-1]) > hard_s
+
+
+def _healthcheck_url(service: dict[str, Any]) -> tuple[str, float]:
+    command = " ".join(service["healthcheck"]["test"])
+    match = re.search(r"urlopen\('([^']+)', timeout=([0-9.]+)\)", command)
+    assert match, command
+    return match[1], float(match[2])
+
+
+def _seconds(text: str) -> float:
+    match = re.fullmatch(r"([0-9.]+)s", text)
+    assert match, text
+    return float(match[1])
+
+
+def test_the_api_healthcheck_asks_readiness_with_a_short_timeout(services: dict[str, dict[str, Any]]) -> None:
+    url, timeout_s = _healthcheck_url(services["api"])
+    assert url == "http://127.0.0.1:8000/api/v1/health/ready"
+    # Readiness answers in milliseconds (no worker ping inside the request): a 1 s budget is ample.
+    assert timeout_s <= 1.0
+    assert _seconds(services["api"]["healthcheck"]["timeout"]) <= 2.0
+
+
+def test_each_worker_serves_metrics_on_its_port_and_is_checked_there(
+    services: dict[str, dict[str, Any]],
+) -> None:
+    worker = services["worker"]
+    port = worker["environment"]["WORKER_METRICS_PORT"]
+    url, timeout_s = _healthcheck_url(worker)
+    assert url == f"http://127.0.0.1:{port}/metrics"
+    assert timeout_s <= 1.0
+    # The merged environment keeps every shared variable.
+    assert set(REQUIRED_ENV) <= set(worker["environment"])
+    assert "ports" not in worker  # still scalable: nothing published on the host
