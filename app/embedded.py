@@ -365,6 +365,14 @@ class State:
         tmp.replace(self.path)
 
 
+def mark_restored(data_dir: Path) -> None:
+    """After `drivebench db restore --data-dir`: the first-start steps are in the restored database
+    (benchmark, admin, baselines), so `serve` on this folder must not do them again."""
+    state = State(data_dir / "state.json")
+    for step in ("benchmark_generated", "benchmark_loaded", "admin_created", "baselines_submitted"):
+        state.mark(step)
+
+
 @dataclass(frozen=True)
 class Baseline:
     """A generated baseline submission: archive, track, method name and declared format."""

@@ -11,6 +11,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from app.commands.backup import add_backup_commands
+
 # SQLAlchemy, Celery and the settings are imported inside the handlers: every `drivebench` command
 # builds the whole parser, and `drivebench evaluate` must not pay ~0.4 s to import them.
 
@@ -150,6 +152,7 @@ def register(subparsers: Any) -> None:
     upgrade = db_sub.add_parser("upgrade", help="apply the migrations to DATABASE_URL")
     upgrade.add_argument("--revision", default="head", help="target revision (default: head)")
     upgrade.set_defaults(handler=run_db_upgrade)
+    add_backup_commands(db_sub)
 
     user = subparsers.add_parser("user", help="accounts")
     user_sub = user.add_subparsers(dest="user_command", metavar="SUBCOMMAND", required=True)
