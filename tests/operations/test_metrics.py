@@ -83,3 +83,40 @@ def test_quota_refusals_and_login_throttling_are_counted_and_state_is_read_from_
     assert value(after, "drivebench_queue_depth") == 1
     assert value(after, "drivebench_queue_oldest_age_seconds") >= 0
     assert value(after, "drivebench_workers_alive") == 0
+
+
+def test_sweeper_actions_are_counted_resent_requeued_and_failed(
+    db: Session, database: Any, tmp_path: Path
+) -> None:
+    from datetime import timedelta
+
+    from prometheus_client import REGISTRY
+
+    from app.core.settings import Settings
+    from app.models import Submission, utcnow
+    from app.operations import events
+    from tests.service_helpers import submit
+    from worker.sweeper import sweep_once
+
+    events.install()  # what the sweeper's main() does: re-queues are counted where they commit
+    load_tiny(db, tmp_path / "bench")
+    alice = make_user(db, "alice")
+    stale, expired, exhausted = (submit(db, alice, trajectory_archive(), method=f"m{i}") for i in range(3))
+    long_ago = utcnow() - timedelta(hours=1)
+    db.execute(update(Submission).where(Submission.id == stale.id).values(last_sent_at=long_ago))
+    for row, attempts in ((expired, 1), (exhausted, 3)):
+        db.execute(
+            update(Submission)
+            .where(Submission.id == row.id)
+            .values(status="running", attempts=attempts, lease_expires_at=long_ago, worker_id="w@gone/1/t#0")
+        )
+    db.commit()
+
+    def actions(action: str) -> float:
+        return REGISTRY.get_sample_value("drivebench_sweeper_actions_total", {"action": action}) or 0.0
+
+    before = {a: actions(a) for a in ("resent", "requeued", "failed")}
+    sent: list[int] = []
+    report = sweep_once(database, Settings(database_url=database.url, max_attempts=3), sent.append)
+    assert sorted(report.resent) == sorted([stale.id, expired.id]) and report.failed == (exhausted.id,)
+    assert {a: actions(a) - before[a] for a in before} == {"resent": 2, "requeued": 1, "failed": 1}
