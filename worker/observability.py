@@ -38,12 +38,12 @@ from sqlalchemy.orm import Session, sessionmaker
 from app.core import logs
 from app.core.db import create_db_engine, create_session_factory, lock_for_write, session_scope
 from app.core.observability import SCORING_DURATION, TASKS, WORKER_HEARTBEATS, multiprocess_dir
+from app.core.queue import SCORE_SUBMISSION_TASK
 from app.core.settings import Settings, get_settings
 from app.models import Submission, Track
 from app.operations import events as submission_events
 from app.operations import service as operations
 from worker.runtime import process_database
-from worker.tasks import SCORE_TASK
 
 logger = logging.getLogger("worker.tasks")
 REQUEST_ID_HEADER = "drivebench_request_id"
@@ -170,7 +170,7 @@ def _serve_metrics(port: int) -> None:
 
 
 def _submission_id(task: Any, args: Any) -> int | None:
-    if getattr(task, "name", None) != SCORE_TASK or not args:
+    if getattr(task, "name", None) != SCORE_SUBMISSION_TASK or not args:
         return None
     try:
         return int(args[0])
