@@ -49,6 +49,7 @@ MULTIPROC_ENV = "PROMETHEUS_MULTIPROC_DIR"
 REQUEST_ID_HEADER = "x-request-id"
 _REQUEST_ID = re.compile(r"^[A-Za-z0-9._:\-]{1,128}$")
 UNMATCHED_ROUTE = "<unmatched>"
+QUIET_PREFIXES = ("/api/v1/health", "/-/metrics")
 
 _LATENCY_BUCKETS_S = (0.002, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0)
 _SCORING_BUCKETS_S = (0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0, 60.0, 120.0, 300.0, 600.0, 1200.0)
@@ -158,10 +159,14 @@ def _count_refusal(route: str, method: str, status: int) -> None:
 
 class RequestObservability:
     """Outermost ASGI middleware: a request id (accepted from `X-Request-ID` when it is a plain token,
-    else new) returned in the response, one log line per request, and the request metrics."""
+    else new) returned in the response, one log line per request, and the request metrics.
 
-    def __init__(self, app: ASGIApp) -> None:
+    Successful probes and scrapes (`quiet_prefixes`: a balancer asks every few seconds) are logged at
+    DEBUG, so the INFO log stays a record of what users did; they are counted all the same."""
+
+    def __init__(self, app: ASGIApp, quiet_prefixes: tuple[str, ...] = QUIET_PREFIXES) -> None:
         self.app = app
+        self.quiet_prefixes = quiet_prefixes
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
@@ -186,8 +191,7 @@ class RequestObservability:
             finally:
                 self._record(scope, status, time.perf_counter() - started, context)
 
-    @staticmethod
-    def _record(scope: Scope, status: int, elapsed_s: float, context: dict[str, Any]) -> None:
+    def _record(self, scope: Scope, status: int, elapsed_s: float, context: dict[str, Any]) -> None:
         method = str(scope.get("method", ""))
         route = _route_template(scope)
         HTTP_REQUESTS.labels(method=method, route=route, status=str(status)).inc()
@@ -200,10 +204,12 @@ class RequestObservability:
                     context["submission_id"] = path_params[key]
                     break
         client = scope.get("client")
+        quiet = status < 400 and str(scope.get("path", "")).startswith(self.quiet_prefixes)
         event(
             log,
             "request",
             f"{method} {scope.get('path', '')} {status} {elapsed_s * 1000:.1f} ms",
+            logging.DEBUG if quiet else logging.INFO,
             method=method,
             path=scope.get("path", ""),
             route=route,

@@ -59,3 +59,11 @@ def test_a_request_id_is_returned_accepted_when_plain_and_replaced_when_not(clie
     assert given.headers["x-request-id"] == "lb-42.abc"
     hostile = client.get("/api/v1/health/live", headers={"X-Request-ID": "a b{}" + "x" * 200})
     assert hostile.headers["x-request-id"] != "a b" and len(hostile.headers["x-request-id"]) == 32
+
+
+def test_one_line_per_request_and_probes_only_at_debug(client: Any, caplog: Any) -> None:
+    caplog.set_level(logging.DEBUG, logger="app.http")
+    client.get("/api/v1/health/live")
+    client.get("/api/v1/benchmark")
+    lines = [(r.levelno, r.getMessage().split(" ")[1]) for r in caplog.records if r.name == "app.http"]
+    assert lines == [(logging.DEBUG, "/api/v1/health/live"), (logging.INFO, "/api/v1/benchmark")]
