@@ -154,7 +154,7 @@ def configure_logging(settings: Settings, process: str, stream: Any = None) -> l
         if existing.get_name() == _HANDLER_NAME:
             root.removeHandler(existing)
     root.addHandler(handler)
-    root.setLevel(settings.log_level.upper())
+    root.setLevel(settings.log_level)
     # Each request gets one line of ours (`app.http`); uvicorn's own access line would repeat it.
     logging.getLogger("uvicorn.access").disabled = True
     return handler

@@ -7,6 +7,8 @@ import json
 import logging
 from typing import Any
 
+import pytest
+
 from app.core import logs
 from app.core.settings import Settings
 
@@ -50,6 +52,9 @@ def test_production_defaults_to_json_and_development_to_text() -> None:
     assert Settings(environment="production", secret_key=secret).json_logs
     assert not Settings(environment="development").json_logs
     assert not Settings(environment="production", secret_key=secret, log_format="text").json_logs
+    assert Settings(log_level="debug").log_level == "DEBUG"
+    with pytest.raises(ValueError, match="log_level"):
+        Settings(log_level="loud")
 
 
 def test_a_request_id_is_returned_accepted_when_plain_and_replaced_when_not(client: Any) -> None:
