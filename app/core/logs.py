@@ -8,9 +8,9 @@ Production writes one JSON object per line (`ENVIRONMENT=production`, or `LOG_FO
      "submission_id": 17, "method": "POST", "route": "/api/v1/submissions", "status": 202, ...}
 
 Development writes the same fields readably: `16:02:03 INFO api app.http request: POST ... 202
-41.2 ms request_id=9f… submission_id=17`. Either way `grep '"submission_id": 17'` (JSON) or
-`grep 'submission_id=17'` (text) over the API and worker logs follows one submission from its
-upload through queueing, claim and scoring to its result.
+41.2 ms request_id=9f… submission_id=17`. Either way `grep -E '"submission_id": 17[,}]'` (JSON)
+or `grep -E 'submission_id=17( |$)'` (text) over the API and worker logs follows one submission
+from its upload through queueing, claim and scoring to its result.
 
 The ids come from a per-request / per-task context (`log_context`): the HTTP middleware opens one
 for each request (request id from `X-Request-ID`, or a new one), the worker for each task (the
