@@ -5,6 +5,7 @@ the backup was taken, none half-written, and goes on to score what was in flight
 from __future__ import annotations
 
 import hashlib
+import re
 import subprocess
 import sys
 import zlib
@@ -173,6 +174,11 @@ def test_a_backup_taken_while_scoring_restores_whole_into_a_fresh_serve(
                     what=f"submission {submission_id} to be scored by the restored serve",
                 )
                 assert _status(again.url, token, submission_id)["status"] == "scored"
+        # Under serve every child shares one metrics folder: the API's scrape shows the worker's.
+        metrics = httpx.get(f"{again.url}/-/metrics", timeout=30).text
+        assert re.search(
+            r'^drivebench_worker_heartbeats_total\{worker="worker1@[^"]+"\} [1-9]', metrics, re.M
+        )
         assert again.stop() == 0
     finally:
         again.kill()
