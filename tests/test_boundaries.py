@@ -24,7 +24,13 @@ PENDING_EDGES_REMOVED_BY_OTHER_BRANCHES: frozenset[tuple[str, str]] = frozenset(
 )
 
 # The worker's modules in import order: each may import only modules later in the list (and app).
-WORKER_IMPORT_ORDER = ("worker.celery_app", "worker.tasks", "worker.sweeper", "worker.runtime")
+WORKER_IMPORT_ORDER = (
+    "worker.celery_app",
+    "worker.tasks",
+    "worker.sweeper",
+    "worker.observability",
+    "worker.runtime",
+)
 
 
 def imported_top_levels(path: Path) -> set[str]:

@@ -19,7 +19,7 @@ from app.embedded.config import EmbeddedConfig, api_argv, child_environment, swe
 from app.embedded.first_start import State, first_start
 from app.embedded.supervisor import MAX_FAST_API_EXITS, Child, Supervisor
 
-#: Seconds `serve` waits for the API to answer /api/v1/health before giving up.
+#: Seconds `serve` waits for the API to answer /api/v1/health/ready before giving up.
 HEALTH_TIMEOUT_S = 90.0
 #: Taken broker messages older than this are deleted from broker/processed/.
 PROCESSED_RETENTION_S = 3600.0
@@ -33,7 +33,7 @@ def wait_for_health(url: str, api: Child, timeout_s: float, should_stop: Callabl
         if not api.running and api.fast_exits >= MAX_FAST_API_EXITS:
             return False
         with contextlib.suppress(httpx.HTTPError):
-            if httpx.get(f"{url}/api/v1/health", timeout=2.0).status_code == 200:
+            if httpx.get(f"{url}/api/v1/health/ready", timeout=2.0).status_code == 200:
                 return True
         time.sleep(0.3)
     return False

@@ -10,7 +10,6 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from app.benchmarks.spec import TrackSpec
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
@@ -29,6 +28,7 @@ from app.benchmarks.metrics import (
     stored_value,
 )
 from app.benchmarks.naming import session_to_filename
+from app.benchmarks.spec import TrackSpec
 from app.client import PREFERRED_COLUMNS, format_status
 from app.leaderboard.service import column_reads, leaderboard, session_leaderboard
 from app.models import BenchmarkSession
