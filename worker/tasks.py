@@ -1,14 +1,14 @@
 """The Celery tasks: thin wrappers that open a session scope and call `app.submissions`.
 
 `scoring.score_submission(submission_id)` re-reads the submission and acts on its state: it claims
-it in a first, committed transaction (`app.submissions.scoring.claim_submission`: `running`, lease,
-`attempts + 1`), then validates every file, scores and stores in a second one
-(`app.submissions.scoring.score_submission`); a bad file ends as `rejected` inside that call and is
-never retried. Only named transient infrastructure faults (a dropped or refused database
-connection, a locked SQLite file, a broker connection error) are retried, with exponential backoff
-and jitter; anything else is a bug or a deterministic failure: it is logged, the lease is ended at
-once, and the sweeper re-queues the submission on its next pass and marks it `failed` with the
-reason after `MAX_ATTEMPTS` claims.
+it in a first, committed transaction (`app.submissions.lifecycle`: a retry of the same task takes
+over its earlier run's lease, then `claim`: `running`, lease, `attempts + 1`), then validates every
+file, scores and stores (`app.submissions.scoring.score_submission`); a bad file ends as `rejected`
+inside that call and is never retried. Only named transient infrastructure faults (a dropped or
+refused database connection, a locked SQLite file, a broker connection error) are retried, with
+exponential backoff and jitter; anything else is a bug or a deterministic failure: it is logged,
+the lease is ended at once, and the sweeper re-queues the submission on its next pass and marks it
+`failed` with the reason after `MAX_ATTEMPTS` claims.
 
 `submissions.sweep()` runs the sweeper once (Celery beat schedules it; `drivebench sweeper` loops it).
 """
@@ -26,13 +26,11 @@ import kombu.exceptions
 import redis.exceptions
 import sqlalchemy.exc
 from celery import Celery, Task
-from sqlalchemy.orm import Session
 
 from app.core.db import lock_for_write
 from app.core.settings import Settings
-from app.models import SubmissionStatus
-from app.submissions.repository import SubmissionRepository
-from app.submissions.scoring import claim_submission, score_submission
+from app.submissions import lifecycle
+from app.submissions.scoring import score_submission
 from worker.runtime import process_database
 
 logger = logging.getLogger(__name__)
@@ -77,57 +75,15 @@ def worker_identity(hostname: str | None, task_id: str | None, retries: int = 0)
 
     The task id and retry number end the string so that a *retry* of the same task (same id, a
     higher retry number, perhaps on another host) can take over the lease its earlier run took
-    before a transient fault, instead of waiting for it to expire."""
+    before a transient fault, instead of waiting for it to expire (`lifecycle.take_over_lease`)."""
     return f"{hostname or socket.gethostname()}/{os.getpid()}/{task_id or 'direct'}#{retries}"
-
-
-def _task_and_retry(identity: str) -> tuple[str, int] | None:
-    task, sep, retry = identity.rsplit("/", 1)[-1].rpartition("#")
-    if not sep or not retry.isdigit():
-        return None
-    return task, int(retry)
-
-
-def take_over_own_lease(db: Session, submission_id: int, identity: str) -> bool:
-    """If the submission is `running` under an earlier run of this same task that ended in a
-    transient fault (same task id, lower retry number), hand its lease to `identity`; True when it
-    did. Call inside the claim transaction.
-
-    A redelivery of the same message (same task id *and* retry number: its worker died, e.g.
-    killed by the OOM killer) does not take over: the lease must expire and the sweeper count the
-    attempt, or a submission that kills its worker would be redelivered forever."""
-    mine = _task_and_retry(identity)
-    submission = SubmissionRepository(db).get_for_update(submission_id)
-    if mine is None or submission is None or submission.status != SubmissionStatus.RUNNING:
-        return False
-    holder = _task_and_retry(submission.worker_id or "")
-    if holder is None or holder[0] != mine[0] or holder[1] >= mine[1]:
-        return False
-    submission.worker_id = identity
-    db.flush()
-    return True
-
-
-def release_lease(db: Session, submission_id: int, identity: str, now: datetime) -> bool:
-    """After a non-transient failure: end this worker's lease now, so the next sweeper pass
-    re-queues the submission (counting the attempt) instead of waiting for the lease to expire."""
-    submission = SubmissionRepository(db).get_for_update(submission_id)
-    if (
-        submission is None
-        or submission.status != SubmissionStatus.RUNNING
-        or submission.worker_id != identity
-    ):
-        return False
-    submission.lease_expires_at = now
-    db.flush()
-    return True
 
 
 def _release_after_failure(settings: Settings, submission_id: int, identity: str) -> None:
     try:
         with process_database.get(settings).session() as db:
             lock_for_write(db)
-            release_lease(db, submission_id, identity, datetime.now(UTC))
+            lifecycle.release_lease(db, submission_id, identity, datetime.now(UTC))
     except Exception:
         # The database is what failed: the lease then simply expires on its own.
         logger.exception("could not release the lease of submission %s", submission_id)
@@ -143,8 +99,9 @@ def run_score_submission(settings: Settings, submission_id: int, *, worker_id: s
     database = process_database.get(settings)
     with database.session() as db:
         lock_for_write(db)  # SQLite: take the write lock first (no lock upgrade); no-op on PostgreSQL
-        take_over_own_lease(db, submission_id, worker_id)
-        not_claimed = claim_submission(db, submission_id, worker_id=worker_id, settings=settings)
+        now = datetime.now(UTC)
+        lifecycle.take_over_lease(db, submission_id, worker_id, now)
+        not_claimed = lifecycle.claim(db, submission_id, worker_id=worker_id, now=now, settings=settings)
     if not_claimed is not None:
         return _outcome_summary(not_claimed)
     with database.session() as db:

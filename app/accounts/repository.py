@@ -8,7 +8,7 @@ from datetime import datetime
 from sqlalchemy import func, or_, select
 from sqlalchemy.orm import Session
 
-from app.models import ApiToken, RuleEvent, User
+from app.models import ApiToken, RuleEvent, RuleEventKind, User
 
 
 class UserRepository:
@@ -41,7 +41,7 @@ class UserRepository:
 class LoginFailureRepository:
     """Failed password logins, kept in the rule-event ledger (kind `login_failed`, detail = login)."""
 
-    KIND = "login_failed"
+    KIND = RuleEventKind.LOGIN_FAILED
 
     def __init__(self, db: Session) -> None:
         self.db = db

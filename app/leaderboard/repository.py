@@ -9,25 +9,13 @@ from sqlalchemy import ColumnElement, Row, and_, case, func, or_, select
 from sqlalchemy.orm import Session
 
 from app.models import (
+    RANKED_STATUSES,
     AggregateResult,
     GroundTruthVersion,
     Method,
     SessionResult,
     Submission,
-    SubmissionStatus,
     User,
-)
-
-# Statuses whose latest results stay on the leaderboard: scored, and a previously scored entry that
-# is being re-scored (queued/running again) or whose re-score failed for a system fault (`failed`:
-# never the user's loss). Only a successful scoring writes results, so an entry in one of these
-# states with results was scored once. `rejected`, `cancelled` and `withdrawn` never rank.
-RANKED_STATUSES = (
-    SubmissionStatus.SCORED,
-    SubmissionStatus.RECEIVED,
-    SubmissionStatus.QUEUED,
-    SubmissionStatus.RUNNING,
-    SubmissionStatus.FAILED,
 )
 
 

@@ -13,10 +13,15 @@ from app.models.benchmarks import (
 from app.models.files import StoredFile
 from app.models.submissions import (
     ACTIVE_STATUSES,
+    QUOTA_STATUSES,
+    RANKED_STATUSES,
+    RESCORE_STATUSES,
+    TERMINAL_STATUSES,
     AggregateResult,
     Method,
     QuotaCounter,
     RuleEvent,
+    RuleEventKind,
     SessionResult,
     Submission,
     SubmissionStatus,
@@ -24,6 +29,10 @@ from app.models.submissions import (
 
 __all__ = [
     "ACTIVE_STATUSES",
+    "QUOTA_STATUSES",
+    "RANKED_STATUSES",
+    "RESCORE_STATUSES",
+    "TERMINAL_STATUSES",
     "AggregateResult",
     "ApiToken",
     "Base",
@@ -34,6 +43,7 @@ __all__ = [
     "Method",
     "QuotaCounter",
     "RuleEvent",
+    "RuleEventKind",
     "SessionResult",
     "StoredFile",
     "Submission",

@@ -10,6 +10,7 @@ from sqlalchemy import (
     JSON,
     Boolean,
     CheckConstraint,
+    Enum,
     Float,
     ForeignKey,
     Index,
@@ -39,8 +40,80 @@ class SubmissionStatus(StrEnum):
     WITHDRAWN = "withdrawn"
 
 
+# The status groups, defined once (DESIGN §6); `app.submissions.lifecycle` owns the transitions.
+
+#: Waiting or being scored: a worker may still act on it; withdrawing it cancels it.
 ACTIVE_STATUSES = (SubmissionStatus.RECEIVED, SubmissionStatus.QUEUED, SubmissionStatus.RUNNING)
+
+#: Finished: no worker acts on it until the host re-scores it.
+TERMINAL_STATUSES = (
+    SubmissionStatus.SCORED,
+    SubmissionStatus.REJECTED,
+    SubmissionStatus.FAILED,
+    SubmissionStatus.CANCELLED,
+    SubmissionStatus.WITHDRAWN,
+)
+
+#: What a re-score may re-queue: rejected ones were bad input, cancelled and withdrawn ones were
+#: taken back by their owner, active ones are already on their way.
+RESCORE_STATUSES = (SubmissionStatus.SCORED, SubmissionStatus.FAILED)
+
+#: Statuses whose latest results stay on the leaderboard: scored, and a previously scored entry that
+#: is being re-scored (queued/running again) or whose re-score failed for a system fault (`failed`:
+#: never the user's loss). Only a successful scoring writes results, so an entry in one of these
+#: states with results was scored once. `rejected`, `cancelled` and `withdrawn` never rank.
+RANKED_STATUSES = (
+    SubmissionStatus.SCORED,
+    SubmissionStatus.RECEIVED,
+    SubmissionStatus.QUEUED,
+    SubmissionStatus.RUNNING,
+    SubmissionStatus.FAILED,
+)
+
+#: Statuses that use up the normal quota: everything a user caused, except a system fault
+#: (`failed`), a bad upload (`rejected`, its own small quota) and a submission cancelled before scoring.
+QUOTA_STATUSES = (
+    SubmissionStatus.RECEIVED,
+    SubmissionStatus.QUEUED,
+    SubmissionStatus.RUNNING,
+    SubmissionStatus.SCORED,
+    SubmissionStatus.WITHDRAWN,
+)
+
 _STATUS_SQL = ", ".join(f"'{s.value}'" for s in SubmissionStatus)
+
+
+class RuleEventKind(StrEnum):
+    """What a rule-event row records (the `kind` column). Lifecycle transitions write the first
+    group (`app.submissions.lifecycle`); the quota, moderation and login throttle write the rest."""
+
+    ACCEPTED = "accepted"
+    CLAIMED = "claimed"
+    LEASE_TAKEN_OVER = "lease_taken_over"
+    LEASE_RELEASED = "lease_released"
+    REQUEUED = "requeued"
+    SCORED = "scored"
+    REJECTED = "rejected"
+    FAILED = "failed"
+    CANCELLED = "cancelled"
+    WITHDRAWN = "withdrawn"
+    RESCORE = "rescore"
+    UPLOAD_REFUSED = "upload_refused"
+    QUOTA_REFUSED = "quota_refused"
+    MODERATION = "moderation"
+    LOGIN_FAILED = "login_failed"
+
+
+# The stored strings are the enum's values (not its member names), in a VARCHAR guarded by the
+# named CHECK constraint below, so the column's schema is the one the migrations already create.
+_STATUS_TYPE = Enum(
+    SubmissionStatus,
+    native_enum=False,
+    create_constraint=False,
+    length=16,
+    values_callable=lambda statuses: [s.value for s in statuses],
+    validate_strings=True,
+)
 
 
 class Method(Base):
@@ -80,7 +153,8 @@ class Submission(Base):
     user_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"))
     method_id: Mapped[int] = mapped_column(ForeignKey("methods.id", ondelete="CASCADE"), index=True)
     track_id: Mapped[int] = mapped_column(ForeignKey("tracks.id", ondelete="CASCADE"), index=True)
-    status: Mapped[str] = mapped_column(String(16), default=SubmissionStatus.RECEIVED.value)
+    # Written only by `app.submissions.lifecycle` (tests/submissions/test_lifecycle.py checks it).
+    status: Mapped[SubmissionStatus] = mapped_column(_STATUS_TYPE, default=SubmissionStatus.RECEIVED)
     format: Mapped[str] = mapped_column(String(16))
     description: Mapped[str] = mapped_column(Text, default="")
     archive_file_id: Mapped[int] = mapped_column(ForeignKey("stored_files.id"))

@@ -36,20 +36,20 @@ from sqlalchemy import ColumnElement, and_, func, or_, select
 from sqlalchemy.orm import Session, aliased
 
 from app.core.errors import HTTPError
-from app.models import RuleEvent, Submission, SubmissionStatus, Track, User
+from app.models import RuleEvent, RuleEventKind, Submission, SubmissionStatus, Track, User
 from app.submissions.exceptions import QuotaExceeded
 from app.submissions.repository import QUOTA_STATUSES, SubmissionRepository
 
 DAY = timedelta(days=1)
 MONTH = timedelta(days=30)
 
-RESCORE_EVENT = "rescore"
-REFUSED_UPLOAD_EVENT = "upload_refused"
+RESCORE_EVENT = RuleEventKind.RESCORE
+REFUSED_UPLOAD_EVENT = RuleEventKind.UPLOAD_REFUSED
 # Outcomes (rule event kinds) that take a submission out of the normal quota.
 _UNCHARGED_OUTCOMES = (
-    SubmissionStatus.FAILED.value,
-    SubmissionStatus.REJECTED.value,
-    SubmissionStatus.CANCELLED.value,
+    RuleEventKind.FAILED.value,
+    RuleEventKind.REJECTED.value,
+    RuleEventKind.CANCELLED.value,
 )
 
 
@@ -137,7 +137,7 @@ def charged(quota: Literal["normal", "rejected"]) -> ColumnElement[bool]:
     if quota == "rejected":
         return or_(
             and_(never_rescored, Submission.status == SubmissionStatus.REJECTED.value),
-            and_(~never_rescored, _outcome_before_first_rescore((SubmissionStatus.REJECTED.value,))),
+            and_(~never_rescored, _outcome_before_first_rescore((RuleEventKind.REJECTED.value,))),
         )
     raise ValueError(f"quota must be 'normal' or 'rejected', not {quota!r}")
 
@@ -244,7 +244,11 @@ def check_and_reserve(repo: SubmissionRepository, user: User, track: Track, now:
         )
         error.audit.append(
             RuleEvent(
-                user_id=user.id, track_id=track.id, kind="quota_refused", detail=error.detail, created_at=now
+                user_id=user.id,
+                track_id=track.id,
+                kind=RuleEventKind.QUOTA_REFUSED,
+                detail=error.detail,
+                created_at=now,
             )
         )
         raise error

@@ -10,6 +10,7 @@ from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.orm import Session
 
 from app.models import (
+    QUOTA_STATUSES,
     AggregateResult,
     Method,
     QuotaCounter,
@@ -19,15 +20,7 @@ from app.models import (
     SubmissionStatus,
 )
 
-# Statuses that use up the normal quota: everything a user caused, except a system fault (`failed`),
-# a bad upload (`rejected`, its own small quota) and a submission cancelled before scoring.
-QUOTA_STATUSES = (
-    SubmissionStatus.RECEIVED,
-    SubmissionStatus.QUEUED,
-    SubmissionStatus.RUNNING,
-    SubmissionStatus.SCORED,
-    SubmissionStatus.WITHDRAWN,
-)
+__all__ = ["QUOTA_STATUSES", "MethodRepository", "SubmissionRepository"]
 
 
 class MethodRepository:

@@ -33,7 +33,7 @@ import json
 import logging
 import re
 from dataclasses import dataclass, replace
-from datetime import datetime, timedelta
+from datetime import datetime
 from typing import Any
 
 import numpy as np
@@ -49,10 +49,8 @@ from app.models import (
     AggregateResult,
     BenchmarkSession,
     GroundTruthVersion,
-    RuleEvent,
     SessionResult,
     Submission,
-    SubmissionStatus,
     TrackSession,
     utcnow,
 )
@@ -69,7 +67,8 @@ from app.scoring.placerec import (
 )
 from app.scoring.placerec_recall import select_query_frames
 from app.scoring.trajectory import NS_PER_S, IntArray, Trajectory
-from app.submissions import archive
+from app.submissions import archive, lifecycle
+from app.submissions.lifecycle import ScoreOutcome
 from app.submissions.repository import SubmissionRepository
 
 log = logging.getLogger(__name__)
@@ -77,29 +76,11 @@ log = logging.getLogger(__name__)
 MONOCULAR_SETTINGS = frozenset({"mono", "monocular", "scale-free", "mono-scale-free"})
 
 
-@dataclass(frozen=True)
-class ScoreOutcome:
-    """What one call did. `action`: scored | rejected | failed | already-scored | busy | skipped | missing."""
-
-    submission_id: int
-    status: str | None
-    action: str
-    error: str | None = None
-    gt_version: int | None = None
-    scorer_version: str = SCORER_VERSION
-    sessions: int = 0
-    failed_sessions: int = 0
-
-
 def _current_version(db: Session, submission: Submission) -> GroundTruthVersion:
     version = BenchmarkRepository(db).current_gt_version(submission.track.benchmark_id)
     if version is None:
         raise LookupError(f"benchmark of submission {submission.id} has no ground-truth version")
     return version
-
-
-def _lease(settings: Settings, now: datetime) -> datetime:
-    return now + timedelta(seconds=settings.lease_s)
 
 
 def claim_submission(
@@ -110,62 +91,13 @@ def claim_submission(
     now: datetime | None = None,
     settings: Settings | None = None,
 ) -> ScoreOutcome | None:
-    """Claim the submission for `worker_id`; None when claimed (or already held by this worker),
-    otherwise the outcome that explains why there is nothing to do."""
-    settings = settings or get_settings()
-    now = now or utcnow()
+    """Claim the submission for `worker_id` (`lifecycle.claim`); None when claimed (or already held
+    by this worker), otherwise the outcome that explains why there is nothing to do. On SQLite,
+    takes the write lock first when handed a fresh session."""
     if not db.in_transaction():
         lock_for_write(db)
-    submission = SubmissionRepository(db).get_for_update(submission_id)
-    if submission is None:
-        return ScoreOutcome(submission_id, None, "missing", f"no submission {submission_id}")
-    status = submission.status
-    if status in (
-        SubmissionStatus.CANCELLED,
-        SubmissionStatus.WITHDRAWN,
-        SubmissionStatus.REJECTED,
-        SubmissionStatus.FAILED,
-    ):
-        return ScoreOutcome(submission_id, status, "skipped", submission.error)
-    if status == SubmissionStatus.SCORED:
-        # Scored entries are re-scored only through `request_rescore`, which puts them back in
-        # `queued`; a late duplicate message must not re-run (or fail) a finished submission.
-        version = _current_version(db, submission)
-        current = SubmissionRepository(db).aggregate(submission.id, version.id, SCORER_VERSION)
-        note = None if current is not None else "results are for an older version; request a rescore"
-        return ScoreOutcome(submission_id, status, "already-scored", note, gt_version=version.number)
-    if status == SubmissionStatus.RUNNING:
-        if submission.worker_id == worker_id:
-            submission.lease_expires_at = _lease(settings, now)
-            return None
-        if submission.lease_expires_at is not None and submission.lease_expires_at > now:
-            return ScoreOutcome(submission_id, status, "busy", f"running on {submission.worker_id}")
-    if submission.attempts >= settings.max_attempts:
-        submission.status = SubmissionStatus.FAILED.value
-        submission.error = f"scoring was attempted {submission.attempts} times without finishing"
-        submission.finished_at = now
-        submission.lease_expires_at = None
-        _event(db, submission, "failed", submission.error, now)
-        return ScoreOutcome(submission_id, submission.status, "failed", submission.error)
-    submission.status = SubmissionStatus.RUNNING.value
-    submission.worker_id = worker_id
-    submission.attempts += 1
-    submission.started_at = now
-    submission.lease_expires_at = _lease(settings, now)
-    db.flush()
-    return None
-
-
-def _event(db: Session, submission: Submission, kind: str, detail: str, now: datetime) -> None:
-    SubmissionRepository(db).add_event(
-        RuleEvent(
-            user_id=submission.user_id,
-            track_id=submission.track_id,
-            submission_id=submission.id,
-            kind=kind,
-            detail=detail,
-            created_at=now,
-        )
+    return lifecycle.claim(
+        db, submission_id, worker_id=worker_id, now=now or utcnow(), settings=settings or get_settings()
     )
 
 
@@ -423,11 +355,7 @@ def score_submission(
         parsed = _parse_all(db, submission, entries, limits)
     except (InvalidTrajectoryFile, archive.InvalidArchive) as exc:
         message = str(exc)
-        submission.status = SubmissionStatus.REJECTED.value
-        submission.error = message
-        submission.finished_at = utcnow()
-        submission.lease_expires_at = None
-        _event(db, submission, "rejected", message, now)
+        lifecycle.reject(db, submission, message, utcnow())
         return ScoreOutcome(submission_id, submission.status, "rejected", message, gt_version=version.number)
 
     repo.delete_results(submission.id, version.id, SCORER_VERSION)
@@ -488,12 +416,8 @@ def score_submission(
                 series_id = _series_blob(db, submission, session, evaluation)
         except InvalidTrajectoryFile as exc:
             message = str(exc)
-            submission.status = SubmissionStatus.REJECTED.value
-            submission.error = message
-            submission.finished_at = utcnow()
-            submission.lease_expires_at = None
             repo.delete_results(submission.id, version.id, SCORER_VERSION)
-            _event(db, submission, "rejected", message, now)
+            lifecycle.reject(db, submission, message, utcnow())
             return ScoreOutcome(
                 submission_id, submission.status, "rejected", message, gt_version=version.number
             )
@@ -534,15 +458,14 @@ def score_submission(
             created_at=utcnow(),
         )
     )
-    submission.status = SubmissionStatus.SCORED.value
-    submission.error = (
+    lifecycle.mark_scored(
+        db,
+        submission,
         None
         if complete
-        else f"{len(failures)} of {len(parsed)} sessions could not be scored: " + "; ".join(failures[:5])
+        else f"{len(failures)} of {len(parsed)} sessions could not be scored: " + "; ".join(failures[:5]),
+        utcnow(),
     )
-    submission.finished_at = utcnow()
-    submission.lease_expires_at = None
-    db.flush()
     return ScoreOutcome(
         submission_id,
         submission.status,

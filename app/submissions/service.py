@@ -19,12 +19,13 @@ from app.benchmarks.repository import BenchmarkRepository
 from app.core import storage
 from app.core.queue import TaskBuffer
 from app.core.settings import Settings
-from app.leaderboard.repository import RANKED_STATUSES
 from app.models import (
-    ACTIVE_STATUSES,
+    RANKED_STATUSES,
+    RESCORE_STATUSES,
     Benchmark,
     Method,
     RuleEvent,
+    RuleEventKind,
     Submission,
     SubmissionStatus,
     Track,
@@ -33,7 +34,7 @@ from app.models import (
 )
 from app.scoring import SCORER_VERSION
 from app.scoring.formats import TrajectoryFormat
-from app.submissions import archive
+from app.submissions import archive, lifecycle
 from app.submissions.archive import archive_limits
 from app.submissions.exceptions import (
     InvalidArchive,
@@ -45,7 +46,6 @@ from app.submissions.exceptions import (
     UploadTooLarge,
 )
 from app.submissions.quota import (
-    RESCORE_EVENT,
     QuotaStatus,
     check_and_reserve,
     quota_status,
@@ -55,17 +55,6 @@ from app.submissions.repository import MethodRepository, SubmissionRepository
 from app.submissions.schemas import SubmissionCreate
 
 log = logging.getLogger(__name__)
-
-# What `request_rescore` may re-queue (its docstring says why rejected/cancelled/withdrawn never).
-RESCORE_STATUSES = (SubmissionStatus.SCORED, SubmissionStatus.FAILED)
-
-TERMINAL_STATUSES = (
-    SubmissionStatus.SCORED,
-    SubmissionStatus.REJECTED,
-    SubmissionStatus.FAILED,
-    SubmissionStatus.CANCELLED,
-    SubmissionStatus.WITHDRAWN,
-)
 
 
 def current_benchmark(db: Session) -> Benchmark:
@@ -166,12 +155,12 @@ def create_submission(
     method = _method_for(db, user, form)
     rules: dict[str, Any] = dict(track.spec.get("rules") or {})
     expiry_days = int(rules.get("anonymous_expiry_days") or settings.anonymous_expiry_days)
-    submission = repo.add(
+    submission = lifecycle.accept(
+        db,
         Submission(
             user_id=user.id,
             method_id=method.id,
             track_id=track.id,
-            status=SubmissionStatus.QUEUED.value,
             format=fmt.value,
             description=form.description,
             archive_file_id=stored.id,
@@ -179,17 +168,10 @@ def create_submission(
             manifest={f.member: f.session for f in files},
             anonymous=form.anonymous,
             is_baseline=is_baseline,
-            attempts=0,
             created_at=now,
-            queued_at=now,
-            last_sent_at=now,
             expires_at=now + timedelta(days=expiry_days) if form.anonymous else None,
-        )
-    )
-    repo.add_event(
-        RuleEvent(
-            user_id=user.id, track_id=track.id, submission_id=submission.id, kind="accepted", created_at=now
-        )
+        ),
+        now,
     )
     tasks.score_submission(submission.id)
     return CreatedSubmission(submission=submission, quota=quota)
@@ -255,24 +237,8 @@ def unpublish(db: Session, submission_id: int, user: User) -> Submission:
 def withdraw(db: Session, submission_id: int, user: User, *, now: datetime | None = None) -> Submission:
     """Take a submission back: `cancelled` while waiting or running (a worker finishing later sees the
     state and drops its results), `withdrawn` once finished. Withdrawn entries leave the leaderboard."""
-    now = now or utcnow()
     submission = get_managed(db, submission_id, user)
-    if submission.status in (SubmissionStatus.CANCELLED, SubmissionStatus.WITHDRAWN):
-        return submission
-    active = submission.status in ACTIVE_STATUSES
-    submission.status = (SubmissionStatus.CANCELLED if active else SubmissionStatus.WITHDRAWN).value
-    submission.published = False
-    submission.withdrawn_at = now
-    submission.lease_expires_at = None
-    SubmissionRepository(db).add_event(
-        RuleEvent(
-            user_id=submission.user_id,
-            track_id=submission.track_id,
-            submission_id=submission.id,
-            kind=submission.status,
-            created_at=now,
-        )
-    )
+    lifecycle.withdraw(db, submission, now or utcnow())
     return submission
 
 
@@ -315,34 +281,17 @@ def requeue_lost(
     for submission in repo.expired_leases(now):
         expired_at = submission.lease_expires_at
         if submission.attempts >= settings.max_attempts:
-            submission.status = SubmissionStatus.FAILED.value
-            submission.error = (
+            reason = (
                 f"scoring did not finish after {submission.attempts} attempts (last worker "
                 f"{submission.worker_id or 'unknown'}, lease expired "
                 f"{expired_at:%Y-%m-%d %H:%M:%S} UTC); the host has been notified in the logs"
                 if expired_at is not None
                 else f"scoring did not finish after {submission.attempts} attempts"
             )
-            submission.finished_at = now
-            submission.lease_expires_at = None
+            lifecycle.fail(db, submission, reason, now)
             failed.append(submission.id)
-            repo.add_event(
-                RuleEvent(
-                    user_id=submission.user_id,
-                    track_id=submission.track_id,
-                    submission_id=submission.id,
-                    kind="failed",
-                    detail=submission.error,
-                    created_at=now,
-                )
-            )
-            log.error("submission %s failed: %s", submission.id, submission.error)
             continue
-        submission.status = SubmissionStatus.QUEUED.value
-        submission.worker_id = None
-        submission.lease_expires_at = None
-        submission.queued_at = now
-        submission.last_sent_at = now
+        lifecycle.requeue(db, submission, now)
         resend.append(submission.id)
     db.flush()
     return SweepResult(resend=resend, failed=failed)
@@ -384,22 +333,8 @@ def request_rescore(
     for submission in repo.of_track_with_status([t.id for t in tracks], RESCORE_STATUSES):
         if not force and repo.aggregate(submission.id, version.id, SCORER_VERSION) is not None:
             continue
-        submission.status = SubmissionStatus.QUEUED.value
-        submission.error = None
-        submission.attempts = 0
-        submission.worker_id = None
-        submission.lease_expires_at = None
-        submission.queued_at = now
-        submission.last_sent_at = now
-        repo.add_event(
-            RuleEvent(
-                user_id=submission.user_id,
-                track_id=submission.track_id,
-                submission_id=submission.id,
-                kind=RESCORE_EVENT,
-                detail=f"gt version {version.number}, scorer {SCORER_VERSION}",
-                created_at=now,
-            )
+        lifecycle.request_rescore(
+            db, submission, f"gt version {version.number}, scorer {SCORER_VERSION}", now
         )
         tasks.score_submission(submission.id)
         queued.append(submission.id)
@@ -459,7 +394,7 @@ def moderate(
                 user_id=submission.user_id,
                 track_id=submission.track_id,
                 submission_id=submission.id,
-                kind="moderation",
+                kind=RuleEventKind.MODERATION,
                 detail=f"by {admin.name}: " + ", ".join(f"{k}={v}" for k, v in sorted(changed.items())),
                 created_at=now or utcnow(),
             )

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator
+from datetime import UTC, datetime
 from pathlib import Path
 from urllib.parse import urlsplit
 
@@ -19,13 +20,16 @@ from sqlalchemy import func, select
 from app.benchmarks.naming import session_to_filename
 from app.core.db import Database
 from app.models import AggregateResult, SessionResult, Submission, SubmissionStatus
+from app.submissions.lifecycle import take_over_lease
 from tests.e2e.procs import FlakyTcpProxy, Proc, wait_for, worker_argv, worker_ready
 from tests.e2e.stack import create_submission, service_env, settings_for, submission_row, wait_status
 from tests.service_helpers import ALL_SESSIONS, TEST_SESSIONS, estimate_text, trajectory_archive, zip_archive
 from tests.worker.conftest import PreparedService
-from worker.tasks import take_over_own_lease, worker_identity
+from worker.tasks import worker_identity
 
 pytestmark = [pytest.mark.services, pytest.mark.timeout(180)]
+
+NOW = datetime(2026, 12, 1, tzinfo=UTC)
 
 
 def _start_worker(env: dict[str, str], log_dir: Path, node: str) -> Proc:
@@ -137,11 +141,11 @@ def test_only_a_retry_of_the_same_task_takes_over_its_lease(prepared: PreparedSe
             assert row is not None
             row.status, row.worker_id = SubmissionStatus.RUNNING.value, first
         with database.session() as db:
-            assert take_over_own_lease(db, submission_id, "w3@host/300/task-xyz#1") is False  # another task
-            assert take_over_own_lease(db, submission_id, first) is False  # already ours
+            assert take_over_lease(db, submission_id, "w3@host/300/task-xyz#1", NOW) is False  # another task
+            assert take_over_lease(db, submission_id, first, NOW) is False  # already ours
             # The same message redelivered after its worker died: no take-over, the attempt counts.
-            assert take_over_own_lease(db, submission_id, "w2@other/200/task-abc#0") is False
-            assert take_over_own_lease(db, submission_id, "w2@other/200/task-abc#1") is True  # a retry
+            assert take_over_lease(db, submission_id, "w2@other/200/task-abc#0", NOW) is False
+            assert take_over_lease(db, submission_id, "w2@other/200/task-abc#1", NOW) is True  # a retry
         assert submission_row(prepared.database_url, submission_id).worker_id == "w2@other/200/task-abc#1"
         with database.session() as db:
             row = db.get(Submission, submission_id)
