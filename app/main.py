@@ -26,7 +26,7 @@ from sqlalchemy.exc import TimeoutError as PoolTimeout
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from app.core.db import Database, ping
+from app.core.db import Database, is_database_busy, ping
 from app.core.errors import HTTPError, UserError
 from app.core.queue import TaskQueue
 from app.core.settings import Settings, get_settings
@@ -139,6 +139,15 @@ def install_error_handlers(app: FastAPI) -> None:
         )
 
     async def database_unavailable(_: Request, exc: Exception) -> JSONResponse:
+        if is_database_busy(exc):
+            # Another writer held SQLite's lock past the busy timeout: nothing was written.
+            log.warning("database busy: %s", exc)
+            return error_response(
+                503,
+                "database_busy",
+                "the database is busy with another write; nothing was changed, retry shortly",
+                {"Retry-After": "2"},
+            )
         log.warning("database unavailable: %s", exc)
         return error_response(
             503, "unavailable", "the database is busy or unreachable; retry shortly", {"Retry-After": "5"}
@@ -205,7 +214,7 @@ def create_app(
 ) -> FastAPI:
     """The application for `settings` (default: the environment's)."""
     settings = settings or get_settings()
-    database = database or Database(settings.database_url, echo=settings.sql_echo)
+    database = database or Database.from_settings(settings)
     queue = queue or TaskQueue(settings.broker_url)
 
     @asynccontextmanager

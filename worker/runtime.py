@@ -26,7 +26,7 @@ class ProcessDatabase:
         with self._lock:
             stale = self._pid != os.getpid()
             if self._database is None or stale or self._database.url != settings.database_url:
-                self._database = Database(settings.database_url, echo=settings.sql_echo)
+                self._database = Database.from_settings(settings)
                 self._pid = os.getpid()
             return self._database
 

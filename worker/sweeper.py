@@ -62,7 +62,7 @@ def sweep_once(
     from app.submissions import service
 
     now = now or datetime.now(UTC)
-    with database.session() as db:
+    with database.session(write=True) as db:
         outcome = service.requeue_lost(db, now, settings=settings)
     # Committed: only now may the messages go out (a worker must find the row in its new state).
     send_errors = []
@@ -118,7 +118,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     settings = get_settings()
     celery = create_celery_app(settings)
-    database = Database(settings.database_url, echo=settings.sql_echo)
+    database = Database.from_settings(settings)
     stop = threading.Event()
 
     def request_stop(_signum: int, _frame: Any) -> None:

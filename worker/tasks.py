@@ -2,9 +2,9 @@
 
 `scoring.score_submission(submission_id)` re-reads the submission and acts on its state: it claims
 it in a first, committed transaction (`app.submissions.lifecycle`: a retry of the same task takes
-over its earlier run's lease, then `claim`: `running`, lease, `attempts + 1`), then validates every
-file, scores and stores (`app.submissions.scoring.score_submission`); a bad file ends as `rejected`
-inside that call and is never retried. Only named transient infrastructure faults (a dropped or
+over its earlier run's lease, then `claim`: `running`, lease, `attempts + 1`), then reads, validates
+every file, scores and stores (`app.submissions.scoring.score_claimed`); a bad file ends as
+`rejected` inside that call and is never retried. Only named transient infrastructure faults (a dropped or
 refused database connection, a locked SQLite file, a broker connection error) are retried, with
 exponential backoff and jitter; anything else is a bug or a deterministic failure: it is logged,
 the lease is ended at once, and the sweeper re-queues the submission on its next pass and marks it
@@ -30,7 +30,7 @@ from celery import Celery, Task
 from app.core.db import lock_for_write
 from app.core.settings import Settings
 from app.submissions import lifecycle
-from app.submissions.scoring import score_submission
+from app.submissions.scoring import score_claimed
 from worker.runtime import process_database
 
 logger = logging.getLogger(__name__)
@@ -90,7 +90,8 @@ def _release_after_failure(settings: Settings, submission_id: int, identity: str
 
 
 def run_score_submission(settings: Settings, submission_id: int, *, worker_id: str) -> dict[str, Any]:
-    """One scoring attempt: claim, committed on its own, then score and store in a second transaction.
+    """One scoring attempt: claim, committed on its own, then read, compute (outside any
+    transaction) and write in short transactions of their own (`app.submissions.scoring`).
 
     Committing the claim first makes the lease (and `attempts`) visible at once: if this process is
     killed mid-task, the sweeper finds the expired lease, re-queues the submission and, after
@@ -104,9 +105,7 @@ def run_score_submission(settings: Settings, submission_id: int, *, worker_id: s
         not_claimed = lifecycle.claim(db, submission_id, worker_id=worker_id, now=now, settings=settings)
     if not_claimed is not None:
         return _outcome_summary(not_claimed)
-    with database.session() as db:
-        outcome = score_submission(db, submission_id, worker_id=worker_id, settings=settings)
-    return _outcome_summary(outcome)
+    return _outcome_summary(score_claimed(database, submission_id, worker_id=worker_id, settings=settings))
 
 
 def _outcome_summary(outcome: Any) -> dict[str, Any]:

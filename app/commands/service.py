@@ -22,7 +22,7 @@ def run_db_upgrade(args: argparse.Namespace) -> int:
 
     settings = get_settings()
     migrations.upgrade(settings.database_url, args.revision)
-    database = Database(settings.database_url)
+    database = Database.from_settings(settings)
     try:
         with database.engine.connect() as conn:
             print(f"database at revision {migrations.current_revision(conn)}")
@@ -36,9 +36,9 @@ def run_user_create(args: argparse.Namespace) -> int:
     from app.core.db import Database
     from app.core.settings import get_settings
 
-    database = Database(get_settings().database_url)
+    database = Database.from_settings(get_settings())
     try:
-        with database.session() as db:
+        with database.session(write=True) as db:
             user = create_user(db, args.name, args.email, args.password, admin=args.admin)
             role = user.role
     finally:
@@ -53,9 +53,9 @@ def run_token_create(args: argparse.Namespace) -> int:
     from app.core.settings import get_settings
 
     settings = get_settings()
-    database = Database(settings.database_url)
+    database = Database.from_settings(settings)
     try:
-        with database.session() as db:
+        with database.session(write=True) as db:
             user = get_user_by_name(db, args.name)
             days = (
                 None
@@ -81,10 +81,10 @@ def run_rescore(args: argparse.Namespace) -> int:
     if not args.all and not args.track:
         raise _usage("rescore: give --track T or --all")
     settings = get_settings()
-    database = Database(settings.database_url)
+    database = Database.from_settings(settings)
     tasks = TaskBuffer()
     try:
-        with database.session() as db:
+        with database.session(write=True) as db:
             ids = request_rescore(db, tasks, track=None if args.all else args.track, force=args.force)
     except BaseException:
         tasks.discard()
@@ -107,9 +107,9 @@ def run_dataset_load(args: argparse.Namespace) -> int:
     from app.core.settings import get_settings
 
     folder = read_benchmark(args.bench)
-    database = Database(get_settings().database_url)
+    database = Database.from_settings(get_settings())
     try:
-        with database.session() as db:
+        with database.session(write=True) as db:
             report = load_benchmark(db, folder)
     finally:
         database.dispose()

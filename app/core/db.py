@@ -2,8 +2,13 @@
 
 `create_db_engine(url)` builds an engine for SQLite (embedded default) or PostgreSQL (production).
 On SQLite every connection gets WAL journaling (readers never block the writer), enforced foreign
-keys and a busy timeout, and SQLAlchemy (not the driver) emits `BEGIN`, so that a transaction can ask
-for the write lock up front with `BEGIN IMMEDIATE` (see `lock_for_write`).
+keys and a busy timeout (`DATABASE_BUSY_TIMEOUT_S`: how long it waits for another writer's lock),
+and SQLAlchemy (not the driver) emits `BEGIN`, so that a transaction can ask for the write lock up
+front with `BEGIN IMMEDIATE` (see `lock_for_write`). A writer that starts with a plain `BEGIN`, reads,
+then writes can fail at once on a lock upgrade when another writer committed in between (WAL's
+`SQLITE_BUSY_SNAPSHOT`, which no busy timeout waits out): every writer outside a request therefore
+opens its session with `Database.session(write=True)`. `is_database_busy` tells a lock that was not
+freed in time from other operational errors.
 
 Exactly two places commit: the API's request session dependency (`app.core.deps`) and the worker's
 session scope (`session_scope` here). Services and repositories never commit.
@@ -18,14 +23,22 @@ from typing import Any
 
 from sqlalchemy import Engine, create_engine, event, text
 from sqlalchemy.engine import make_url
+from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
-SQLITE_BUSY_TIMEOUT_MS = 30_000
+from app.core.settings import Settings
+
+DEFAULT_BUSY_TIMEOUT_S = 30.0
 _SQLITE_BEGIN_OPTION = "drivebench_sqlite_begin"
 
 
-def create_db_engine(url: str, *, echo: bool = False, pool_size: int = 10) -> Engine:
-    """An engine for `url`: `sqlite:///path` or `postgresql://...` (always driven by psycopg 3)."""
+def create_db_engine(
+    url: str, *, echo: bool = False, pool_size: int = 10, busy_timeout_s: float = DEFAULT_BUSY_TIMEOUT_S
+) -> Engine:
+    """An engine for `url`: `sqlite:///path` or `postgresql://...` (always driven by psycopg 3).
+
+    `busy_timeout_s`: how long a SQLite connection waits for the write lock (unused on PostgreSQL,
+    whose row locks wait for their holder's short transaction)."""
     parsed = make_url(url)
     if parsed.drivername in ("postgresql", "postgres"):
         parsed = parsed.set(drivername="postgresql+psycopg")
@@ -38,14 +51,14 @@ def create_db_engine(url: str, *, echo: bool = False, pool_size: int = 10) -> En
         engine = create_engine(
             parsed,
             echo=echo,
-            connect_args={"check_same_thread": False, "timeout": SQLITE_BUSY_TIMEOUT_MS / 1000},
+            connect_args={"check_same_thread": False, "timeout": busy_timeout_s},
         )
-        _configure_sqlite(engine)
+        _configure_sqlite(engine, busy_timeout_ms=max(1, round(busy_timeout_s * 1000)))
         return engine
     return create_engine(parsed, echo=echo, pool_pre_ping=True, pool_size=pool_size, max_overflow=pool_size)
 
 
-def _configure_sqlite(engine: Engine) -> None:
+def _configure_sqlite(engine: Engine, *, busy_timeout_ms: int) -> None:
     @event.listens_for(engine, "connect")
     def _on_connect(dbapi_connection: Any, _record: Any) -> None:
         # Autocommit at the driver level: SQLAlchemy's "begin" event below emits BEGIN itself, so the
@@ -54,7 +67,7 @@ def _configure_sqlite(engine: Engine) -> None:
         cursor = dbapi_connection.cursor()
         cursor.execute("PRAGMA journal_mode=WAL")
         cursor.execute("PRAGMA foreign_keys=ON")
-        cursor.execute(f"PRAGMA busy_timeout={SQLITE_BUSY_TIMEOUT_MS}")
+        cursor.execute(f"PRAGMA busy_timeout={busy_timeout_ms}")
         cursor.execute("PRAGMA synchronous=NORMAL")
         cursor.close()
 
@@ -62,6 +75,19 @@ def _configure_sqlite(engine: Engine) -> None:
     def _on_begin(conn: Any) -> None:
         mode = conn.get_execution_options().get(_SQLITE_BEGIN_OPTION, "DEFERRED")
         conn.exec_driver_sql(f"BEGIN {mode}")
+
+
+_BUSY_MESSAGES = ("database is locked", "database table is locked", "database is busy")
+
+
+def is_database_busy(exc: BaseException) -> bool:
+    """True when `exc` is SQLite's "database is locked" (the busy timeout passed, or a lock upgrade
+    failed): the write can simply be retried later. Other operational errors (a database that is
+    down or unreachable) are not "busy"."""
+    if not isinstance(exc, OperationalError):
+        return False
+    message = str(exc.orig if exc.orig is not None else exc).lower()
+    return any(text in message for text in _BUSY_MESSAGES)
 
 
 def is_sqlite(db: Session) -> bool:
@@ -114,9 +140,12 @@ class Database:
     The API creates one in its lifespan, the worker in `worker_process_init`, the CLI per command.
     """
 
-    def __init__(self, url: str, *, echo: bool = False) -> None:
+    def __init__(
+        self, url: str, *, echo: bool = False, busy_timeout_s: float = DEFAULT_BUSY_TIMEOUT_S
+    ) -> None:
         self.url = url
         self.echo = echo
+        self.busy_timeout_s = busy_timeout_s
         self._engine: Engine | None = None
         self._factory: sessionmaker[Session] | None = None
         self._lock = threading.Lock()
@@ -125,7 +154,7 @@ class Database:
     def engine(self) -> Engine:
         with self._lock:
             if self._engine is None:
-                self._engine = create_db_engine(self.url, echo=self.echo)
+                self._engine = create_db_engine(self.url, echo=self.echo, busy_timeout_s=self.busy_timeout_s)
                 self._factory = create_session_factory(self._engine)
             return self._engine
 
@@ -135,9 +164,19 @@ class Database:
         assert self._factory is not None
         return self._factory
 
+    @classmethod
+    def from_settings(cls, settings: Settings) -> Database:
+        return cls(
+            settings.database_url, echo=settings.sql_echo, busy_timeout_s=settings.database_busy_timeout_s
+        )
+
     @contextmanager
-    def session(self) -> Iterator[Session]:
+    def session(self, *, write: bool = False) -> Iterator[Session]:
+        """One committed unit of work; `write=True` takes SQLite's write lock first (`lock_for_write`),
+        as every session that writes should, so that it cannot fail on a lock upgrade."""
         with session_scope(self.session_factory) as db:
+            if write:
+                lock_for_write(db)
             yield db
 
     def dispose(self) -> None:

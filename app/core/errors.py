@@ -12,6 +12,7 @@ Domain packages subclass these in their `exceptions.py` (e.g. `SubmissionNotFoun
 from __future__ import annotations
 
 EXIT_BAD_INPUT = 2
+EXIT_TRY_AGAIN = 75  # sysexits.h EX_TEMPFAIL: the database was busy or unreachable
 
 
 class UserError(Exception):

@@ -54,6 +54,11 @@ class Settings(BaseSettings):
     queued_resend_s: float = Field(default=300.0, gt=0)
     max_attempts: int = Field(default=3, ge=1)
 
+    # How long a SQLite connection waits for another writer's lock before giving up (a request then
+    # gets 503 `database_busy` with Retry-After, a CLI command one `error:` line). Writers hold the
+    # lock only briefly (scoring computes outside any transaction), so this is rarely reached.
+    database_busy_timeout_s: float = Field(default=30.0, gt=0)
+
     # Accounts.
     token_lifetime_days: int = Field(default=365, ge=1)
     anonymous_expiry_days: int = Field(default=90, ge=1)

@@ -1,30 +1,29 @@
-"""Scoring one submission against the hidden ground truth: the worker's entry point.
+"""Scoring one submission against the hidden ground truth, in three steps (DESIGN §6).
 
-`score_submission(db, submission_id, worker_id=...)` is what the `scoring.score_submission` task
-calls inside its session scope (the caller commits; this module never does). It:
-
-1. locks the submission row and checks its state: a missing, cancelled, withdrawn, rejected,
-   failed or scored submission, or one running under another worker's live lease, is left alone
-   (`action` says why); re-scoring goes through `service.request_rescore`, which re-queues;
-2. claims it (`running`, `worker_id`, `lease_expires_at = now + LEASE_S`, `attempts += 1`), or
-   marks it `failed` when it was already claimed `max_attempts` times;
-3. reads the stored archive, the track's sessions and, per session, the hidden ground truth of the
-   current version from the database;
-4. parses every file first: one bad file → `rejected` with the scorer's file/line message and no
-   results (deterministic: the task must not retry);
-5. scores each session (`evaluate_trajectory` with the track's `EvaluationOptions` — the track's
-   `monocular_alignment` (Sim(3)) on a mapping track for a method declared `monocular`, or whose
-   setting is plain `mono` — or `evaluate_place_recognition` for the
-   place-recognition track, in paper mode and in strict mode); a session the scorer cannot score
-   (no match, degenerate alignment) is stored as failed and makes the entry incomplete;
-6. stores per-session rows (with error series blobs) and one aggregate row keyed by (submission,
+1. **Read** (`load_inputs`, one short read-only transaction): the stored archive, the track's
+   rules, the current ground-truth version and, per session, everything the scorer needs, each
+   loaded once: the hidden ground truth, the image timestamps (a KITTI file's times, the
+   place-recognition query frames) and the wheel odometry (a place-recognition reference).
+2. **Compute** (`compute_scores`, no database, no transaction held): parse every file first — one
+   bad file → `rejected` with the scorer's file/line message and no results (deterministic: the
+   task must not retry) — then score each session with the scorer of the track's kind:
+   `_score_trajectories` (odometry and mapping: `evaluate_trajectory` with the track's
+   `EvaluationOptions`, Sim(3) on a mapping track for a method declared `monocular` or whose
+   setting is plain `mono`) or `_score_place_recognition` (`evaluate_place_recognition` in paper
+   mode and in strict mode, absolute recall computed once). A session the scorer cannot score (no
+   match, degenerate alignment) is stored as failed and makes the entry incomplete.
+3. **Write** (`write_scores`, one short transaction that takes the write lock): re-checks that this
+   worker still holds the lease (`lifecycle.held_lease`; if the sweeper re-queued it, another
+   worker took it, or its owner withdrew it, nothing is written: `lease-lost`), then stores the
+   per-session rows (with error series blobs) and one aggregate row keyed by (submission,
    gt_version, scorer_version) — a re-run for the same versions replaces that set, so there is
    always exactly one; other versions' rows stay as history — and marks the submission `scored`.
 
-Infrastructure errors (database, storage) propagate so that the task can retry. On SQLite the
-function takes the write lock first when handed a fresh session, so the claim cannot fail on a lock
-upgrade. `claim_submission` is the claim step alone, for a worker that wants to commit the claim
-(making its lease visible to the sweeper) before the long scoring transaction.
+So SQLite's write lock is held only for the claim and the final write, never while computing.
+The worker runs the steps in their own transactions (`score_claimed`, after a committed claim);
+`score_submission(db, ...)` runs claim and all three steps in the caller's session (tests, the
+benchmark script). Neither commits. Infrastructure errors (database, storage) propagate so that
+the task can retry. Every state change goes through `app.submissions.lifecycle`.
 """
 
 from __future__ import annotations
@@ -32,25 +31,24 @@ from __future__ import annotations
 import json
 import logging
 import re
-from dataclasses import dataclass, replace
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 from datetime import datetime
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from sqlalchemy.orm import Session
 
 from app.benchmarks import service as benchmarks
 from app.benchmarks.repository import BenchmarkRepository
 from app.benchmarks.schema import TrackKind
 from app.core import storage
-from app.core.db import lock_for_write
+from app.core.db import Database, lock_for_write
 from app.core.settings import Settings, get_settings
 from app.models import (
     AggregateResult,
-    BenchmarkSession,
-    GroundTruthVersion,
     SessionResult,
-    Submission,
     TrackSession,
     utcnow,
 )
@@ -75,12 +73,105 @@ log = logging.getLogger(__name__)
 
 MONOCULAR_SETTINGS = frozenset({"mono", "monocular", "scale-free", "mono-scale-free"})
 
+__all__ = [
+    "ScoreOutcome",
+    "ScoringInputs",
+    "claim_submission",
+    "compute_scores",
+    "is_monocular",
+    "load_inputs",
+    "score_claimed",
+    "score_submission",
+    "write_scores",
+]
 
-def _current_version(db: Session, submission: Submission) -> GroundTruthVersion:
-    version = BenchmarkRepository(db).current_gt_version(submission.track.benchmark_id)
+
+# ---- 1. read -----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SessionInputs:
+    """One session of the track, as the scorer needs it (plain values: no ORM object, no session).
+
+    `groundtruth`: T_WC of the current version (None when the track's scorer does not use it);
+    `image_t_ns` (N,): image timestamps, loaded when a KITTI file or the query frames need them;
+    `odometry`: the recorded wheel odometry, for a place-recognition track scored against it."""
+
+    session_id: int
+    name: str
+    mapping_session: str | None
+    groundtruth: Trajectory | None
+    image_t_ns: IntArray | None
+    odometry: Trajectory | None
+
+
+@dataclass(frozen=True)
+class ScoringInputs:
+    """Everything one scoring run reads from the database, read in one short transaction."""
+
+    submission_id: int
+    worker_id: str
+    archive_bytes: bytes = field(repr=False)
+    archive_filename: str
+    format: TrajectoryFormat
+    kind: TrackKind
+    spec: Any  # the track's TrackSpec
+    limits: archive.ArchiveLimits
+    monocular: bool
+    gt_version_id: int
+    gt_version: int
+    sessions: tuple[SessionInputs, ...]
+
+
+def load_inputs(db: Session, submission_id: int, *, worker_id: str, settings: Settings) -> ScoringInputs:
+    """Read the inputs of one claimed submission (reads only; the caller's transaction)."""
+    submission = SubmissionRepository(db).get(submission_id)
+    if submission is None:
+        raise LookupError(f"no submission {submission_id}")
+    track = submission.track
+    spec = benchmarks.track_spec(track)
+    kind = TrackKind(track.kind)
+    bench = BenchmarkRepository(db)
+    version = bench.current_gt_version(track.benchmark_id)
     if version is None:
         raise LookupError(f"benchmark of submission {submission.id} has no ground-truth version")
-    return version
+    fmt = TrajectoryFormat(submission.format)
+    placerec = kind is TrackKind.PLACE_RECOGNITION
+    on_odometry = placerec and spec.place_recognition.reference != "groundtruth"
+    sessions = []
+    for entry in bench.track_entries(track.id):
+        session = entry.session
+        needs_images = placerec or fmt is TrajectoryFormat.KITTI
+        sessions.append(
+            SessionInputs(
+                session_id=session.id,
+                name=session.name,
+                mapping_session=_mapping_session(entry),
+                groundtruth=None if on_odometry else benchmarks.load_groundtruth(db, version.id, session.id),
+                image_t_ns=benchmarks.load_image_timestamps(db, session) if needs_images else None,
+                odometry=benchmarks.load_odometry(db, session) if on_odometry else None,
+            )
+        )
+    method = submission.method
+    _, limits = archive.archive_limits(settings, track)
+    return ScoringInputs(
+        submission_id=submission.id,
+        worker_id=worker_id,
+        archive_bytes=storage.read_bytes(db, submission.archive_file_id),
+        archive_filename=submission.archive_filename,
+        format=fmt,
+        kind=kind,
+        spec=spec,
+        limits=limits,
+        monocular=kind is TrackKind.MAPPING and (method.monocular or is_monocular(method.setting)),
+        gt_version_id=version.id,
+        gt_version=version.number,
+        sessions=tuple(sessions),
+    )
+
+
+def _mapping_session(entry: TrackSession) -> str | None:
+    return entry.mapping_session.name if entry.mapping_session is not None else None
 
 
 def claim_submission(
@@ -106,37 +197,43 @@ def is_monocular(setting: str) -> bool:
     return setting.strip().lower() in MONOCULAR_SETTINGS
 
 
+# ---- 2. compute --------------------------------------------------------------------------------
+
+
 @dataclass(frozen=True)
 class _Parsed:
-    entry: TrackSession
+    session: SessionInputs
     member: str
     trajectory: Trajectory
+    query_t_ns: IntArray | None  # place recognition: the session's query frames
 
 
-def _parse_all(
-    db: Session, submission: Submission, entries: list[TrackSession], limits: archive.ArchiveLimits
-) -> list[_Parsed]:
+def _parse_all(inputs: ScoringInputs) -> list[_Parsed]:
     """Every session file parsed, in track order; raises InvalidTrajectoryFile for the first bad one."""
-    data = storage.read_bytes(db, submission.archive_file_id)
-    names = [e.session.name for e in entries]
-    files = {f.session: f for f in archive.session_files(data, submission.archive_filename, names, limits)}
-    fmt = TrajectoryFormat(submission.format)
+    names = [s.name for s in inputs.sessions]
+    files = {
+        f.session: f
+        for f in archive.session_files(inputs.archive_bytes, inputs.archive_filename, names, inputs.limits)
+    }
     # A place recognizer that localized no frame of a session answers with an empty file (N_p = 0).
-    allow_empty = TrackKind(submission.track.kind) is TrackKind.PLACE_RECOGNITION
+    allow_empty = inputs.kind is TrackKind.PLACE_RECOGNITION
     parsed = []
-    for entry in entries:
-        file = files[entry.session.name]
+    for session in inputs.sessions:
+        file = files[session.name]
         try:
             text = file.content.decode("utf-8")
         except UnicodeDecodeError as exc:
             raise InvalidTrajectoryFile(file.member, f"not UTF-8 text (byte {exc.start})") from None
-        times = benchmarks.load_image_timestamps(db, entry.session) if fmt is TrajectoryFormat.KITTI else None
-        trajectory = parse_trajectory(text, fmt, source=file.member, times_ns=times, allow_empty=allow_empty)
+        times = session.image_t_ns if inputs.format is TrajectoryFormat.KITTI else None
+        trajectory = parse_trajectory(
+            text, inputs.format, source=file.member, times_ns=times, allow_empty=allow_empty
+        )
+        queries = None
         if allow_empty:
-            rate_hz = benchmarks.track_spec(submission.track).place_recognition.query_rate_hz
-            queries = select_query_frames(benchmarks.load_image_timestamps(db, entry.session), rate_hz)
+            assert session.image_t_ns is not None  # loaded for every place-recognition session
+            queries = select_query_frames(session.image_t_ns, inputs.spec.place_recognition.query_rate_hz)
             _check_answers_query_frames(trajectory, queries, text, file.member)
-        parsed.append(_Parsed(entry, file.member, trajectory))
+        parsed.append(_Parsed(session, file.member, trajectory, queries))
     return parsed
 
 
@@ -185,7 +282,7 @@ def _check_answers_query_frames(
 
 
 def _session_result(
-    submission: Submission,
+    submission_id: int,
     session_id: int,
     gt_version_id: int,
     *,
@@ -195,7 +292,7 @@ def _session_result(
 ) -> SessionResult:
     """One session's row for the current scorer version: its metrics, or the reason it failed."""
     return SessionResult(
-        submission_id=submission.id,
+        submission_id=submission_id,
         session_id=session_id,
         gt_version_id=gt_version_id,
         scorer_version=SCORER_VERSION,
@@ -285,40 +382,52 @@ def _flat_placerec_metrics(paper: dict[str, Any], strict: dict[str, Any]) -> dic
     }
 
 
-def _series_blob(db: Session, submission: Submission, session: BenchmarkSession, evaluation: Any) -> int:
+@dataclass(frozen=True)
+class _SessionScore:
+    """One session's outcome, computed without the database: JSON-safe `metrics`, or the public
+    `error` that made it fail; the blob to store with it (a trajectory's error series, or a place
+    recognizer's Fig. 4 data as JSON bytes)."""
+
+    session_id: int
+    name: str
+    metrics: dict[str, Any] | None = None
+    error: str | None = None
+    series: dict[str, NDArray[Any]] | None = None
+    figure_json: bytes | None = None
+
+
+def _failed_session(inputs: ScoringInputs, item: _Parsed, exc: ScoringError) -> _SessionScore:
+    reason = f"{item.member}: {_public_reason(exc, item.trajectory, inputs.spec)}"
+    return _SessionScore(item.session.session_id, item.session.name, error=reason)
+
+
+def _series_arrays(evaluation: TrajectoryEvaluation) -> dict[str, NDArray[Any]]:
     """Error series of one session (no ground-truth positions: the blob never leaves the server
     anyway, but pages may render it for any session)."""
     s = evaluation.series
-    stored = storage.store_arrays(
-        db,
-        {
-            "t_ns": s.t_ns,
-            "est_positions": s.est_positions,
-            "ate_trans_m": s.ate_trans_m,
-            "ate_rot_deg": s.ate_rot_deg,
-            "distance_m": s.distance_m,
-            "segment_length_m": evaluation.drift.segment_length_m,
-            "segment_t_err": evaluation.drift.segment_t_err,
-            "segment_r_err": evaluation.drift.segment_r_err,
-        },
-        kind="series",
-        filename=f"{submission.id}-{session.name.replace('/', '__')}.npz",
-    )
-    return stored.id
+    return {
+        "t_ns": s.t_ns,
+        "est_positions": s.est_positions,
+        "ate_trans_m": s.ate_trans_m,
+        "ate_rot_deg": s.ate_rot_deg,
+        "distance_m": s.distance_m,
+        "segment_length_m": evaluation.drift.segment_length_m,
+        "segment_t_err": evaluation.drift.segment_t_err,
+        "segment_r_err": evaluation.drift.segment_r_err,
+    }
 
 
-def _placerec_blob(
-    db: Session, submission: Submission, session: BenchmarkSession, result: PlaceRecResult
-) -> int:
-    content = json.dumps(result.figure.to_dict(), allow_nan=False).encode("utf-8")
-    stored = storage.store_bytes(
-        db,
-        content,
-        kind="series",
-        filename=f"{submission.id}-{session.name.replace('/', '__')}-fig4.json",
-        media_type="application/json",
-    )
-    return stored.id
+def _store_blob(db: Session, submission_id: int, score: _SessionScore) -> int | None:
+    """Store the session's series blob (write step); its file id, or None when it has none."""
+    stem = f"{submission_id}-{score.name.replace('/', '__')}"
+    if score.series is not None:
+        return storage.store_arrays(db, score.series, kind="series", filename=f"{stem}.npz").id
+    if score.figure_json is not None:
+        stored = storage.store_bytes(
+            db, score.figure_json, kind="series", filename=f"{stem}-fig4.json", media_type="application/json"
+        )
+        return stored.id
+    return None
 
 
 def _rank_value(metrics: dict[str, Any], rank_by: str) -> float | None:
@@ -329,6 +438,231 @@ def _rank_value(metrics: dict[str, Any], rank_by: str) -> float | None:
 _WS = re.compile(r"\s+")
 
 
+def _score_trajectories(
+    inputs: ScoringInputs, parsed: list[_Parsed]
+) -> tuple[list[_SessionScore], dict[str, Any]]:
+    """The odometry and mapping scorer: each session against its ground truth, then pooled."""
+    options = inputs.spec.evaluation_options(monocular=inputs.monocular)
+    scores: list[_SessionScore] = []
+    evaluations: list[TrajectoryEvaluation] = []
+    for item in parsed:
+        assert item.session.groundtruth is not None  # loaded for every trajectory track
+        try:
+            evaluation = evaluate_trajectory(item.session.groundtruth, item.trajectory, options)
+        except InvalidTrajectoryFile:
+            raise
+        except ScoringError as exc:
+            scores.append(_failed_session(inputs, item, exc))
+            continue
+        scores.append(
+            _SessionScore(
+                item.session.session_id,
+                item.session.name,
+                metrics=_json_safe(evaluation.to_dict()),
+                series=_series_arrays(evaluation),
+            )
+        )
+        evaluations.append(evaluation)
+    if not evaluations:
+        return scores, {}
+    return scores, _flat_trajectory_metrics(pool_evaluations(evaluations), evaluations, inputs.spec)
+
+
+def _score_place_recognition(
+    inputs: ScoringInputs, parsed: list[_Parsed]
+) -> tuple[list[_SessionScore], dict[str, Any]]:
+    """The place-recognition scorer: each session in the track's mode and in the other one (paper
+    and strict), against the ground truth or the recorded odometry, then pooled per mode."""
+    params = inputs.spec.place_recognition
+    options = inputs.spec.placerec_options()
+    on_groundtruth = params.reference == "groundtruth"
+    other_mode = PlaceRecMode.STRICT if options.mode is PlaceRecMode.PAPER else PlaceRecMode.PAPER
+    other_options = replace(options, mode=other_mode)
+    scores: list[_SessionScore] = []
+    results: list[PlaceRecResult] = []
+    others: list[PlaceRecResult] = []
+    for item in parsed:
+        session = item.session
+        if on_groundtruth:
+            assert session.groundtruth is not None
+            reference = session.groundtruth
+        else:
+            assert session.odometry is not None
+            reference = odometry_reference(session.odometry)
+        try:
+            result = evaluate_place_recognition(
+                reference,
+                item.trajectory,
+                options,
+                query_t_ns=item.query_t_ns,
+                reference_is_ground_truth=on_groundtruth,
+            )
+            # Absolute recall does not depend on the mode: computed once (above) and shared.
+            other = replace(
+                evaluate_place_recognition(
+                    reference,
+                    item.trajectory,
+                    other_options,
+                    query_t_ns=item.query_t_ns,
+                    reference_is_ground_truth=False,
+                ),
+                recall=result.recall,
+            )
+        except InvalidTrajectoryFile:
+            raise
+        except ScoringError as exc:
+            scores.append(_failed_session(inputs, item, exc))
+            continue
+        metrics = result.to_dict()
+        metrics[f"{other_mode.value}_mode"] = {
+            k: v for k, v in other.to_dict().items() if k not in ("weights", "recall")
+        }
+        if session.mapping_session is not None:
+            metrics["mapping_session"] = session.mapping_session
+        scores.append(
+            _SessionScore(
+                session.session_id,
+                session.name,
+                metrics=_json_safe(metrics),
+                figure_json=json.dumps(result.figure.to_dict(), allow_nan=False).encode("utf-8"),
+            )
+        )
+        results.append(result)
+        others.append(other)
+    if not results:
+        return scores, {}
+    return scores, _flat_placerec_metrics(pool_place_recognition(results), pool_place_recognition(others))
+
+
+_Scorer = Callable[[ScoringInputs, list[_Parsed]], tuple[list[_SessionScore], dict[str, Any]]]
+_SCORERS: dict[TrackKind, _Scorer] = {
+    TrackKind.ODOMETRY: _score_trajectories,
+    TrackKind.MAPPING: _score_trajectories,
+    TrackKind.PLACE_RECOGNITION: _score_place_recognition,
+}
+
+
+@dataclass(frozen=True)
+class ComputedScores:
+    """What the compute step found: a rejection (`rejected`: the file/line message), or the
+    sessions' outcomes with the pooled, JSON-safe `aggregate` and its ranking value."""
+
+    rejected: str | None = None
+    # A file the scorer refused while scoring (not while parsing) also removes a result set of the
+    # same versions that an earlier run left, as a bad file found at parse time never had one.
+    drop_previous: bool = False
+    sessions: tuple[_SessionScore, ...] = ()
+    aggregate: dict[str, Any] = field(default_factory=dict)
+    rank_value: float | None = None
+
+
+def compute_scores(inputs: ScoringInputs) -> ComputedScores:
+    """Parse and score every session (no database access: run it outside any transaction)."""
+    try:
+        parsed = _parse_all(inputs)
+    except (InvalidTrajectoryFile, archive.InvalidArchive) as exc:
+        return ComputedScores(rejected=str(exc))
+    try:
+        sessions, aggregate = _SCORERS[inputs.kind](inputs, parsed)
+    except InvalidTrajectoryFile as exc:
+        return ComputedScores(rejected=str(exc), drop_previous=True)
+    aggregate = _json_safe(aggregate)
+    return ComputedScores(
+        sessions=tuple(sessions), aggregate=aggregate, rank_value=_rank_value(aggregate, inputs.spec.rank_by)
+    )
+
+
+# ---- 3. write ----------------------------------------------------------------------------------
+
+
+def write_scores(db: Session, inputs: ScoringInputs, computed: ComputedScores) -> ScoreOutcome:
+    """Store the computed scores if this worker still holds the lease (else write nothing)."""
+    submission_id = inputs.submission_id
+    submission = lifecycle.held_lease(db, submission_id, inputs.worker_id)
+    repo = SubmissionRepository(db)
+    if submission is None:
+        current = repo.get(submission_id)
+        status = current.status if current is not None else None
+        log.warning(
+            "submission %s: lease of %s lost (now %s); results dropped",
+            submission_id,
+            inputs.worker_id,
+            status,
+        )
+        return ScoreOutcome(
+            submission_id,
+            status,
+            "lease-lost",
+            f"no longer held by {inputs.worker_id}; nothing written",
+            gt_version=inputs.gt_version,
+        )
+    if computed.rejected is not None:
+        if computed.drop_previous:
+            repo.delete_results(submission_id, inputs.gt_version_id, SCORER_VERSION)
+        lifecycle.reject(db, submission, computed.rejected, utcnow())
+        return ScoreOutcome(
+            submission_id, submission.status, "rejected", computed.rejected, gt_version=inputs.gt_version
+        )
+    repo.delete_results(submission_id, inputs.gt_version_id, SCORER_VERSION)
+    for score in computed.sessions:
+        db.add(
+            _session_result(
+                submission_id,
+                score.session_id,
+                inputs.gt_version_id,
+                error=score.error,
+                metrics=score.metrics,
+                series_file_id=_store_blob(db, submission_id, score),
+            )
+        )
+    failures = [s.error for s in computed.sessions if s.error is not None]
+    n_sessions = len(computed.sessions)
+    db.add(
+        AggregateResult(
+            submission_id=submission_id,
+            gt_version_id=inputs.gt_version_id,
+            scorer_version=SCORER_VERSION,
+            complete=not failures,
+            n_sessions=n_sessions,
+            n_failed=len(failures),
+            rank_value=computed.rank_value,
+            metrics=computed.aggregate,
+            created_at=utcnow(),
+        )
+    )
+    note = (
+        f"{len(failures)} of {n_sessions} sessions could not be scored: " + "; ".join(failures[:5])
+        if failures
+        else None
+    )
+    lifecycle.mark_scored(db, submission, note, utcnow())
+    return ScoreOutcome(
+        submission_id,
+        submission.status,
+        "scored",
+        submission.error,
+        gt_version=inputs.gt_version,
+        sessions=n_sessions,
+        failed_sessions=len(failures),
+    )
+
+
+# ---- entry points ------------------------------------------------------------------------------
+
+
+def score_claimed(
+    database: Database, submission_id: int, *, worker_id: str, settings: Settings
+) -> ScoreOutcome:
+    """The worker's run after its committed claim: read, compute and write, each step in its own
+    short transaction (module docstring); the write lock is taken only for the final write."""
+    with database.session() as db:
+        inputs = load_inputs(db, submission_id, worker_id=worker_id, settings=settings)
+    computed = compute_scores(inputs)
+    with database.session() as db:
+        lock_for_write(db)
+        return write_scores(db, inputs, computed)
+
+
 def score_submission(
     db: Session,
     submission_id: int,
@@ -337,144 +671,13 @@ def score_submission(
     now: datetime | None = None,
     settings: Settings | None = None,
 ) -> ScoreOutcome:
-    """Claim, validate, score and store one submission (module docstring). Never commits."""
+    """Claim, validate, score and store one submission in the caller's session. Never commits."""
     settings = settings or get_settings()
-    now = now or utcnow()
     not_claimed = claim_submission(db, submission_id, worker_id=worker_id, now=now, settings=settings)
     if not_claimed is not None:
         return not_claimed
-    repo = SubmissionRepository(db)
-    submission = repo.get(submission_id)
-    assert submission is not None
-    track = submission.track
-    spec = benchmarks.track_spec(track)
-    version = _current_version(db, submission)
-    entries = list(BenchmarkRepository(db).track_entries(track.id))
-    _, limits = archive.archive_limits(settings, track)
-    try:
-        parsed = _parse_all(db, submission, entries, limits)
-    except (InvalidTrajectoryFile, archive.InvalidArchive) as exc:
-        message = str(exc)
-        lifecycle.reject(db, submission, message, utcnow())
-        return ScoreOutcome(submission_id, submission.status, "rejected", message, gt_version=version.number)
-
-    repo.delete_results(submission.id, version.id, SCORER_VERSION)
-    kind = TrackKind(track.kind)
-    sessions_ok: list[tuple[_Parsed, Any]] = []
-    failures: list[str] = []
-    strict_results: list[PlaceRecResult] = []
-    for item in parsed:
-        session = item.entry.session
-        gt = benchmarks.load_groundtruth(db, version.id, session.id)
-        series_id: int | None = None
-        try:
-            if kind is TrackKind.PLACE_RECOGNITION:
-                params = spec.place_recognition
-                options = spec.placerec_options()
-                reference = (
-                    gt
-                    if params.reference == "groundtruth"
-                    else odometry_reference(benchmarks.load_odometry(db, session))
-                )
-                queries = select_query_frames(
-                    benchmarks.load_image_timestamps(db, session), params.query_rate_hz
-                )
-                paper = evaluate_place_recognition(
-                    reference,
-                    item.trajectory,
-                    options,
-                    query_t_ns=queries,
-                    reference_is_ground_truth=params.reference == "groundtruth",
-                )
-                strict_mode = (
-                    PlaceRecMode.STRICT if options.mode is PlaceRecMode.PAPER else PlaceRecMode.PAPER
-                )
-                other = evaluate_place_recognition(
-                    reference,
-                    item.trajectory,
-                    replace(options, mode=strict_mode),
-                    query_t_ns=queries,
-                    reference_is_ground_truth=params.reference == "groundtruth",
-                )
-                result: Any = paper
-                metrics = paper.to_dict()
-                metrics[f"{strict_mode.value}_mode"] = {
-                    k: v for k, v in other.to_dict().items() if k not in ("weights", "recall")
-                }
-                if item.entry.mapping_session is not None:
-                    metrics["mapping_session"] = item.entry.mapping_session.name
-                strict_results.append(other)
-                series_id = _placerec_blob(db, submission, session, paper)
-            else:
-                method = submission.method
-                monocular = kind is TrackKind.MAPPING and (method.monocular or is_monocular(method.setting))
-                evaluation = evaluate_trajectory(
-                    gt, item.trajectory, spec.evaluation_options(monocular=monocular)
-                )
-                result = evaluation
-                metrics = evaluation.to_dict()
-                series_id = _series_blob(db, submission, session, evaluation)
-        except InvalidTrajectoryFile as exc:
-            message = str(exc)
-            repo.delete_results(submission.id, version.id, SCORER_VERSION)
-            lifecycle.reject(db, submission, message, utcnow())
-            return ScoreOutcome(
-                submission_id, submission.status, "rejected", message, gt_version=version.number
-            )
-        except ScoringError as exc:
-            reason = f"{item.member}: {_public_reason(exc, item.trajectory, spec)}"
-            failures.append(reason)
-            db.add(_session_result(submission, session.id, version.id, error=reason))
-            continue
-        db.add(
-            _session_result(
-                submission, session.id, version.id, metrics=_json_safe(metrics), series_file_id=series_id
-            )
-        )
-        sessions_ok.append((item, result))
-
-    aggregate_metrics: dict[str, Any] = {}
-    if sessions_ok:
-        if kind is TrackKind.PLACE_RECOGNITION:
-            papers = [r for _, r in sessions_ok]
-            aggregate_metrics = _flat_placerec_metrics(
-                pool_place_recognition(papers), pool_place_recognition(strict_results)
-            )
-        else:
-            evals = [r for _, r in sessions_ok]
-            aggregate_metrics = _flat_trajectory_metrics(pool_evaluations(evals), evals, spec)
-    aggregate_metrics = _json_safe(aggregate_metrics)
-    complete = not failures
-    db.add(
-        AggregateResult(
-            submission_id=submission.id,
-            gt_version_id=version.id,
-            scorer_version=SCORER_VERSION,
-            complete=complete,
-            n_sessions=len(parsed),
-            n_failed=len(failures),
-            rank_value=_rank_value(aggregate_metrics, spec.rank_by),
-            metrics=aggregate_metrics,
-            created_at=utcnow(),
-        )
-    )
-    lifecycle.mark_scored(
-        db,
-        submission,
-        None
-        if complete
-        else f"{len(failures)} of {len(parsed)} sessions could not be scored: " + "; ".join(failures[:5]),
-        utcnow(),
-    )
-    return ScoreOutcome(
-        submission_id,
-        submission.status,
-        "scored",
-        submission.error,
-        gt_version=version.number,
-        sessions=len(parsed),
-        failed_sessions=len(failures),
-    )
+    inputs = load_inputs(db, submission_id, worker_id=worker_id, settings=settings)
+    return write_scores(db, inputs, compute_scores(inputs))
 
 
 def _json_safe(value: Any) -> Any:

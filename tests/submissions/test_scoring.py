@@ -10,11 +10,12 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from app.benchmarks.naming import session_to_filename
-from app.models import AggregateResult, BenchmarkSession, SessionResult, SubmissionStatus
+from app.benchmarks.service import load_groundtruth, track_spec
+from app.models import AggregateResult, BenchmarkSession, SessionResult, SubmissionStatus, Track
 from app.scoring import SCORER_VERSION
-from app.scoring.evaluation import evaluate_trajectory
+from app.scoring.evaluation import evaluate_trajectory, pool_evaluations
 from app.scoring.formats import parse_trajectory
-from app.submissions.scoring import ScoreOutcome, claim_submission, score_submission
+from app.submissions.scoring import ScoreOutcome, _json_safe, claim_submission, score_submission
 from tests.service_helpers import (
     ALL_SESSIONS,
     TEST_SESSIONS,
@@ -59,7 +60,21 @@ def test_scoring_a_good_submission_stores_session_and_aggregate_results(tiny: Se
     aggregate = db.scalars(select(AggregateResult)).one()
     assert aggregate.complete and aggregate.scorer_version == SCORER_VERSION
     assert aggregate.rank_value == aggregate.metrics["t_err_pct"]
-    assert aggregate.rank_value is not None and aggregate.rank_value > 0
+    # The aggregate is exactly `pool_evaluations` of the scorer's evaluations on the same inputs:
+    # the stored ground truth of the current version, the submitted files, the track's options.
+    track = db.scalars(select(Track).where(Track.name == "odometry")).one()
+    options = track_spec(track).evaluation_options()
+    evaluations = []
+    for name in TEST_SESSIONS:
+        session = db.scalars(select(BenchmarkSession).where(BenchmarkSession.name == name)).one()
+        gt = load_groundtruth(db, aggregate.gt_version_id, session.id)
+        estimate = parse_trajectory(estimate_text(ALL_SESSIONS.index(name)), "tum")
+        evaluations.append(evaluate_trajectory(gt, estimate, options))
+    pooled = pool_evaluations(evaluations)
+    assert aggregate.metrics["pooled"] == _json_safe(pooled)
+    assert aggregate.rank_value == pooled["drift"]["t_err_pct"]
+    assert aggregate.metrics["ate_rmse_m"] == pooled["ate"]["rmse_mean"]
+    assert aggregate.metrics["rte_m"] == pooled["rpe"]["trans"]["rmse"]
 
 
 def test_scoring_twice_leaves_one_set_of_results(tiny: Session) -> None:
