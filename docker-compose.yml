@@ -12,8 +12,8 @@ x-app-environment: &app-environment
   DATABASE_URL: postgresql://drivebench:${POSTGRES_PASSWORD:-drivebench}@postgres:5432/drivebench
   BROKER_URL: redis://redis:6379/0
   SECRET_KEY: ${SECRET_KEY:?set SECRET_KEY to a random string of at least 32 characters}
-  LEASE_S: ${LEASE_S:-900}
-  QUEUED_RESEND_S: ${QUEUED_RESEND_S:-300}
+  LEASE_S: ${LEASE_S:-60}
+  QUEUED_RESEND_S: ${QUEUED_RESEND_S:-60}
   MAX_ATTEMPTS: ${MAX_ATTEMPTS:-3}
 
 x-app: &app
@@ -84,7 +84,7 @@ services:
     <<: *app
     command: ["drivebench", "worker", "--concurrency", "2"]
     # Celery's warm shutdown lets a running task finish: the grace period exceeds the task's hard
-    # time limit (2/3 of LEASE_S = 600 s by default), so a stop never kills a task mid-way.
+    # time limit (TASK_TIME_LIMIT_S = 600 s by default), so a stop never kills a task mid-way.
     stop_grace_period: 660s
     depends_on:
       migrate:

@@ -8,9 +8,13 @@ Configuration follows Celery's guidance for long, idempotent tasks (STYLE.md):
   idempotent (it re-reads the submission row and acts only on its state).
 - `worker_prefetch_multiplier = 1`: a worker holds at most one message per pool process, so a long
   task never keeps others waiting behind it on a busy worker.
-- soft time limit < hard time limit < lease < broker visibility timeout: the task is interrupted
-  (soft), then killed (hard), before the sweeper considers its lease expired, and Redis never
-  redelivers a message whose task is still allowed to run.
+- soft time limit < hard time limit (`TASK_TIME_LIMIT_S`) < hard time limit + lease < broker
+  visibility timeout: the task is interrupted (soft), then killed (hard); the renewable lease
+  (`LEASE_S`, renewed every `LEASE_HEARTBEAT_S` by the task's heartbeat thread, see
+  `worker.heartbeat`) lives on after a kill for at most one lease, then the sweeper re-queues the
+  submission; and Redis never redelivers a message whose task may still run or hold a live lease.
+  The lease is separate from the time limits: a long scoring keeps its lease by renewing it, and
+  a dead worker loses it within `LEASE_S` instead of the whole time limit.
 - JSON only: a task message is `["scoring.score_submission", [submission_id]]`; nothing pickled.
 - No database engine at import: `worker_process_init` creates one per pool process (a forked
   child must never reuse its parent's connections); `worker_process_shutdown` disposes of it.
@@ -42,15 +46,15 @@ logger = logging.getLogger(__name__)
 
 
 def time_limits_s(settings: Settings) -> tuple[float, float, float]:
-    """(soft time limit, hard time limit, broker visibility timeout) in seconds, from the lease.
+    """(soft time limit, hard time limit, broker visibility timeout) in seconds.
 
-    The lease is the one knob (`LEASE_S`): the hard limit is 2/3 of it, the soft limit leaves the task
-    a tenth of the hard limit (at most 60 s) to stop cleanly, and Redis's visibility timeout is twice
-    the lease, so soft < hard < lease < visibility always holds.
+    The hard limit is `TASK_TIME_LIMIT_S`; the soft limit leaves the task a tenth of it (at most
+    60 s) to stop cleanly; Redis's visibility timeout is twice the hard limit plus the lease, so
+    soft < hard < hard + lease < visibility always holds (module docstring).
     """
-    hard = settings.lease_s * 2.0 / 3.0
+    hard = settings.task_time_limit_s
     soft = hard - min(60.0, hard / 10.0)
-    visibility = settings.lease_s * 2.0
+    visibility = 2.0 * (hard + settings.lease_s)
     return soft, hard, visibility
 
 
@@ -67,7 +71,9 @@ def broker_transport_options(settings: Settings) -> dict[str, Any]:
 def celery_config(settings: Settings) -> dict[str, Any]:
     """The complete Celery configuration for `settings` (pure: no connection is made)."""
     soft, hard, _visibility = time_limits_s(settings)
-    sweep_interval_s = max(1.0, min(60.0, settings.queued_resend_s / 2.0))
+    # Often enough to resend a lost message about `queued_resend_s` after it was sent, and to find
+    # an expired lease within half a lease of its expiry.
+    sweep_interval_s = max(1.0, min(60.0, settings.queued_resend_s / 2.0, settings.lease_s / 2.0))
     return {
         "broker_url": settings.broker_url,
         "broker_transport_options": broker_transport_options(settings),

@@ -31,6 +31,7 @@ from app.core.db import lock_for_write
 from app.core.settings import Settings
 from app.submissions import lifecycle
 from app.submissions.scoring import score_claimed
+from worker.heartbeat import LeaseHeartbeat
 from worker.runtime import process_database
 
 logger = logging.getLogger(__name__)
@@ -93,9 +94,11 @@ def run_score_submission(settings: Settings, submission_id: int, *, worker_id: s
     """One scoring attempt: claim, committed on its own, then read, compute (outside any
     transaction) and write in short transactions of their own (`app.submissions.scoring`).
 
-    Committing the claim first makes the lease (and `attempts`) visible at once: if this process is
-    killed mid-task, the sweeper finds the expired lease, re-queues the submission and, after
-    `MAX_ATTEMPTS` claims, fails it, so a submission that kills its workers cannot loop forever.
+    Committing the claim first makes the lease (and `attempts`) visible at once; a heartbeat thread
+    renews it while scoring (`worker.heartbeat`). If this process is killed mid-task, the
+    renewals stop and the sweeper finds the expired lease within about `LEASE_S`, re-queues the
+    submission and, after `MAX_ATTEMPTS` claims, fails it, so a submission that kills its workers
+    cannot loop forever.
     """
     database = process_database.get(settings)
     with database.session() as db:
@@ -105,7 +108,9 @@ def run_score_submission(settings: Settings, submission_id: int, *, worker_id: s
         not_claimed = lifecycle.claim(db, submission_id, worker_id=worker_id, now=now, settings=settings)
     if not_claimed is not None:
         return _outcome_summary(not_claimed)
-    return _outcome_summary(score_claimed(database, submission_id, worker_id=worker_id, settings=settings))
+    with LeaseHeartbeat(database, submission_id, worker_id, settings):
+        outcome = score_claimed(database, submission_id, worker_id=worker_id, settings=settings)
+    return _outcome_summary(outcome)
 
 
 def _outcome_summary(outcome: Any) -> dict[str, Any]:

@@ -48,10 +48,15 @@ class Settings(BaseSettings):
     max_uncompressed_bytes: int = Field(default=512 * 1024 * 1024, gt=0)
     max_compression_ratio: float = Field(default=200.0, gt=1.0)
 
-    # Scoring lifecycle: lease a worker holds on a running submission, how long a queued submission
-    # may wait unclaimed before the sweeper re-sends its task, and how many claims before `failed`.
-    lease_s: float = Field(default=900.0, gt=0)
-    queued_resend_s: float = Field(default=300.0, gt=0)
+    # Scoring lifecycle: the lease a worker holds on a running submission, renewed every
+    # `lease_heartbeat_s` while it scores (a dead worker's submission is re-queued within about
+    # `lease_s` plus a sweeper pass); the task's hard time limit (what a hung task may run at most);
+    # how long a queued submission may wait unclaimed before the sweeper re-sends its task (a lost
+    # message); and how many claims before `failed`.
+    lease_s: float = Field(default=60.0, gt=0)
+    lease_heartbeat_s: float = Field(default=15.0, gt=0)
+    task_time_limit_s: float = Field(default=600.0, gt=0)
+    queued_resend_s: float = Field(default=60.0, gt=0)
     max_attempts: int = Field(default=3, ge=1)
 
     # How long a SQLite connection waits for another writer's lock before giving up (a request then
@@ -68,6 +73,12 @@ class Settings(BaseSettings):
 
     @model_validator(mode="after")
     def _defaults_and_secret(self) -> Settings:
+        if self.lease_heartbeat_s * 2 > self.lease_s:
+            # Two renewals fit in one lease: one slow or failed renewal does not lose it.
+            raise ValueError(
+                f"LEASE_HEARTBEAT_S ({self.lease_heartbeat_s:g}) must be at most half of LEASE_S "
+                f"({self.lease_s:g})"
+            )
         if not self.database_url:
             self.database_url = f"sqlite:///{(self.data_dir / 'drivebench.db').resolve()}"
         if not self.broker_url:

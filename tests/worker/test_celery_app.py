@@ -42,20 +42,33 @@ def _settings(tmp_path: Path, **overrides: object) -> Settings:
     return Settings(**values)  # type: ignore[arg-type]
 
 
-@pytest.mark.parametrize("lease_s", [5.0, 60.0, 900.0, 7200.0])
-def test_soft_limit_below_hard_limit_below_lease_below_visibility_timeout(
-    tmp_path: Path, lease_s: float
+@pytest.mark.parametrize("lease_s", [5.0, 60.0, 900.0])
+@pytest.mark.parametrize("hard_limit_s", [5.0, 600.0, 7200.0])
+def test_soft_limit_below_hard_limit_below_hard_limit_plus_lease_below_visibility_timeout(
+    tmp_path: Path, lease_s: float, hard_limit_s: float
 ) -> None:
-    settings = _settings(tmp_path, lease_s=lease_s)
+    settings = _settings(
+        tmp_path, lease_s=lease_s, lease_heartbeat_s=lease_s / 4, task_time_limit_s=hard_limit_s
+    )
     soft, hard, visibility = time_limits_s(settings)
-    assert 0 < soft < hard < lease_s < visibility
+    assert 0 < soft < hard == hard_limit_s < hard + lease_s < visibility
     config = celery_config(settings)
     assert (config["task_soft_time_limit"], config["task_time_limit"]) == (soft, hard)
     assert config["broker_transport_options"] == {"visibility_timeout": visibility}
+    # The sweeper passes often enough to find an expired lease within half a lease.
+    assert config["beat_schedule"]["sweep-submissions"]["schedule"] <= max(1.0, lease_s / 2)
 
 
-def test_default_limits_for_the_default_lease(tmp_path: Path) -> None:
-    assert time_limits_s(_settings(tmp_path)) == (540.0, 600.0, 1800.0)
+def test_default_limits_lease_heartbeat_and_resend_interval(tmp_path: Path) -> None:
+    settings = _settings(tmp_path)
+    assert time_limits_s(settings) == (540.0, 600.0, 1320.0)
+    assert (settings.lease_s, settings.lease_heartbeat_s, settings.queued_resend_s) == (60.0, 15.0, 60.0)
+    assert celery_config(settings)["beat_schedule"]["sweep-submissions"]["schedule"] == 30.0
+
+
+def test_a_heartbeat_that_does_not_fit_twice_in_the_lease_is_refused(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="LEASE_HEARTBEAT_S"):
+        _settings(tmp_path, lease_s=20.0, lease_heartbeat_s=15.0)
 
 
 def test_config_is_json_only_late_ack_prefetch_one(tmp_path: Path) -> None:
