@@ -67,7 +67,10 @@ class ScoreOutcome:
     failed_sessions: int = 0
 
 
-def _event(db: Session, submission: Submission, kind: RuleEventKind, detail: str, now: datetime) -> None:
+def record_event(
+    db: Session, submission: Submission, kind: RuleEventKind, detail: str, now: datetime
+) -> None:
+    """Add a rule event about `submission` (the transitions below; moderation, which is not one)."""
     SubmissionRepository(db).add_event(
         RuleEvent(
             user_id=submission.user_id,
@@ -94,7 +97,7 @@ def accept(db: Session, submission: Submission, now: datetime) -> Submission:
     submission.queued_at = now
     submission.last_sent_at = now
     SubmissionRepository(db).add(submission)
-    _event(db, submission, RuleEventKind.ACCEPTED, "", now)
+    record_event(db, submission, RuleEventKind.ACCEPTED, "", now)
     return submission
 
 
@@ -126,7 +129,7 @@ def take_over_lease(db: Session, submission_id: int, identity: str, now: datetim
     if holder is None or holder[0] != mine[0] or holder[1] >= mine[1]:
         return False
     submission.worker_id = identity
-    _event(db, submission, RuleEventKind.LEASE_TAKEN_OVER, f"from {previous} to {identity}", now)
+    record_event(db, submission, RuleEventKind.LEASE_TAKEN_OVER, f"from {previous} to {identity}", now)
     db.flush()
     return True
 
@@ -166,7 +169,7 @@ def claim(
     submission.attempts += 1
     submission.started_at = now
     submission.lease_expires_at = _lease_until(settings, now)
-    _event(db, submission, RuleEventKind.CLAIMED, f"attempt {submission.attempts} by {worker_id}", now)
+    record_event(db, submission, RuleEventKind.CLAIMED, f"attempt {submission.attempts} by {worker_id}", now)
     db.flush()
     return None
 
@@ -199,7 +202,7 @@ def release_lease(db: Session, submission_id: int, worker_id: str, now: datetime
     if submission is None:
         return False
     submission.lease_expires_at = now
-    _event(db, submission, RuleEventKind.LEASE_RELEASED, f"by {worker_id}", now)
+    record_event(db, submission, RuleEventKind.LEASE_RELEASED, f"by {worker_id}", now)
     db.flush()
     return True
 
@@ -217,14 +220,14 @@ def _finish(submission: Submission, status: SubmissionStatus, error: str | None,
 def reject(db: Session, submission: Submission, message: str, now: datetime) -> None:
     """A file or the archive is bad (deterministic): `rejected` with the message naming file and line."""
     _finish(submission, SubmissionStatus.REJECTED, message, now)
-    _event(db, submission, RuleEventKind.REJECTED, message, now)
+    record_event(db, submission, RuleEventKind.REJECTED, message, now)
     db.flush()
 
 
 def fail(db: Session, submission: Submission, reason: str, now: datetime) -> None:
     """A system fault that outlived its attempts: `failed` (never charged to the user's quota)."""
     _finish(submission, SubmissionStatus.FAILED, reason, now)
-    _event(db, submission, RuleEventKind.FAILED, reason, now)
+    record_event(db, submission, RuleEventKind.FAILED, reason, now)
     log.error("submission %s failed: %s", submission.id, reason)
     db.flush()
 
@@ -232,7 +235,7 @@ def fail(db: Session, submission: Submission, reason: str, now: datetime) -> Non
 def mark_scored(db: Session, submission: Submission, note: str | None, now: datetime) -> None:
     """Results for the current versions are stored: `scored` (`note`: which sessions failed, if any)."""
     _finish(submission, SubmissionStatus.SCORED, note, now)
-    _event(db, submission, RuleEventKind.SCORED, note or "", now)
+    record_event(db, submission, RuleEventKind.SCORED, note or "", now)
     db.flush()
 
 
@@ -243,13 +246,18 @@ def requeue(db: Session, submission: Submission, now: datetime) -> None:
     """A `running` submission whose lease expired (its worker died or hangs) goes back to `queued`;
     its task is re-sent after the caller commits."""
     detail = f"lease of {submission.worker_id or 'unknown'} expired"
+    _back_to_queue(submission, now)
+    record_event(db, submission, RuleEventKind.REQUEUED, detail, now)
+    db.flush()
+
+
+def _back_to_queue(submission: Submission, now: datetime) -> None:
+    """`queued` again, with no worker and its task counted as sent now (the caller sends it)."""
     submission.status = SubmissionStatus.QUEUED
     submission.worker_id = None
     submission.lease_expires_at = None
     submission.queued_at = now
     submission.last_sent_at = now
-    _event(db, submission, RuleEventKind.REQUEUED, detail, now)
-    db.flush()
 
 
 # ---- the owner and the host ------------------------------------------------------------------------
@@ -266,19 +274,15 @@ def withdraw(db: Session, submission: Submission, now: datetime) -> None:
     submission.withdrawn_at = now
     submission.lease_expires_at = None
     kind = RuleEventKind.CANCELLED if active else RuleEventKind.WITHDRAWN
-    _event(db, submission, kind, "", now)
+    record_event(db, submission, kind, "", now)
     db.flush()
 
 
 def request_rescore(db: Session, submission: Submission, detail: str, now: datetime) -> None:
     """The host re-scores a `scored` or `failed` submission: back to `queued` with a fresh attempt
     budget. The `rescore` event marks it so that the quota keeps charging it as before."""
-    submission.status = SubmissionStatus.QUEUED
+    _back_to_queue(submission, now)
     submission.error = None
     submission.attempts = 0
-    submission.worker_id = None
-    submission.lease_expires_at = None
-    submission.queued_at = now
-    submission.last_sent_at = now
-    _event(db, submission, RuleEventKind.RESCORE, detail, now)
+    record_event(db, submission, RuleEventKind.RESCORE, detail, now)
     db.flush()

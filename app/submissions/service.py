@@ -24,7 +24,6 @@ from app.models import (
     RESCORE_STATUSES,
     Benchmark,
     Method,
-    RuleEvent,
     RuleEventKind,
     Submission,
     SubmissionStatus,
@@ -389,15 +388,12 @@ def moderate(
     for key, value in changed.items():
         setattr(submission, key, value)
     if changed:
-        SubmissionRepository(db).add_event(
-            RuleEvent(
-                user_id=submission.user_id,
-                track_id=submission.track_id,
-                submission_id=submission.id,
-                kind=RuleEventKind.MODERATION,
-                detail=f"by {admin.name}: " + ", ".join(f"{k}={v}" for k, v in sorted(changed.items())),
-                created_at=now or utcnow(),
-            )
+        lifecycle.record_event(
+            db,
+            submission,
+            RuleEventKind.MODERATION,
+            f"by {admin.name}: " + ", ".join(f"{k}={v}" for k, v in sorted(changed.items())),
+            now or utcnow(),
         )
     return submission
 
