@@ -25,7 +25,7 @@ from sqlalchemy.exc import TimeoutError as PoolTimeout
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from app.core.db import Database
+from app.core.db import Database, is_database_busy
 from app.core.errors import HTTPError, UserError
 from app.core.logs import configure_logging
 from app.core.observability import RequestObservability
@@ -142,6 +142,15 @@ def install_error_handlers(app: FastAPI) -> None:
         )
 
     async def database_unavailable(_: Request, exc: Exception) -> JSONResponse:
+        if is_database_busy(exc):
+            # Another writer held SQLite's lock past the busy timeout: nothing was written.
+            log.warning("database busy: %s", exc)
+            return error_response(
+                503,
+                "database_busy",
+                "the database is busy with another write; nothing was changed, retry shortly",
+                {"Retry-After": "2"},
+            )
         log.warning("database unavailable: %s", exc)
         return error_response(
             503, "unavailable", "the database is busy or unreachable; retry shortly", {"Retry-After": "5"}
@@ -182,7 +191,7 @@ def create_app(
     settings = settings or get_settings()
     configure_logging(settings, "api")
     submission_events.install()
-    database = database or Database(settings.database_url, echo=settings.sql_echo)
+    database = database or Database.from_settings(settings)
     queue = queue or TaskQueue(settings.broker_url)
 
     @asynccontextmanager

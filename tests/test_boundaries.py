@@ -12,23 +12,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 SCORING_ALLOWED = {"numpy", "scipy", "app"}
 
-# Import edges (importer, imported module) that break a rule below on this branch only because the
-# change that removes them is on another branch, to be merged by the lead. Each is named exactly;
-# a new edge is not covered. Empty this list at merge; the tests then hold without exceptions.
-PENDING_EDGES_REMOVED_BY_OTHER_BRANCHES: frozenset[tuple[str, str]] = frozenset(
-    {
-        # RANKED_STATUSES, imported from the leaderboard, is to get its one definition in app/models
-        # (issue 8 item 1, branch "lifecycle"; the leaderboard side is branch "views").
-        ("app.submissions.service", "app.leaderboard.repository"),
-    }
-)
-
 # The worker's modules in import order: each may import only modules later in the list (and app).
 WORKER_IMPORT_ORDER = (
     "worker.celery_app",
     "worker.tasks",
     "worker.sweeper",
     "worker.observability",
+    "worker.heartbeat",
     "worker.runtime",
 )
 
@@ -183,9 +173,7 @@ GRAPH = module_graph(ROOT)
 
 
 def test_no_import_cycle_among_the_modules_of_app_and_worker() -> None:
-    pending = {(a, b) for a, b in PENDING_EDGES_REMOVED_BY_OTHER_BRANCHES}
-    graph = {a: {b for b in targets if (a, b) not in pending} for a, targets in GRAPH.items()}
-    assert import_cycles(graph) == []
+    assert import_cycles(GRAPH) == []
 
 
 def test_benchmarks_and_submissions_never_import_leaderboard() -> None:
@@ -195,7 +183,7 @@ def test_benchmarks_and_submissions_never_import_leaderboard() -> None:
         if (in_package(a, "app.benchmarks") or in_package(a, "app.submissions"))
         and in_package(b, "app.leaderboard")
     }
-    assert offenders - PENDING_EDGES_REMOVED_BY_OTHER_BRANCHES == set()
+    assert offenders == set()
 
 
 def test_benchmarks_never_import_submissions() -> None:
@@ -204,7 +192,7 @@ def test_benchmarks_never_import_submissions() -> None:
         for a, b in edges(GRAPH)
         if in_package(a, "app.benchmarks") and in_package(b, "app.submissions")
     }
-    assert offenders - PENDING_EDGES_REMOVED_BY_OTHER_BRANCHES == set()
+    assert offenders == set()
 
 
 def test_core_never_imports_embedded() -> None:
@@ -234,11 +222,6 @@ def test_worker_imports_run_celery_app_then_tasks_then_sweeper() -> None:
 def test_app_imports_no_worker_module_even_lazily() -> None:
     offenders = {(a, b) for a, b in edges(GRAPH) if in_package(a, "app") and in_package(b, "worker")}
     assert offenders == set()
-
-
-def test_pending_edges_are_real_edges_of_this_tree() -> None:
-    # An entry whose edge is gone is stale: drop it, so the list never excuses a future edge.
-    assert edges(GRAPH) >= PENDING_EDGES_REMOVED_BY_OTHER_BRANCHES
 
 
 def test_cycle_finder_sees_a_cycle_through_a_function_level_import(tmp_path: Path) -> None:

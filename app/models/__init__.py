@@ -13,10 +13,15 @@ from app.models.benchmarks import (
 from app.models.files import StoredFile
 from app.models.submissions import (
     ACTIVE_STATUSES,
+    QUOTA_STATUSES,
+    RANKED_STATUSES,
+    RESCORE_STATUSES,
+    TERMINAL_STATUSES,
     AggregateResult,
     Method,
     QuotaCounter,
     RuleEvent,
+    RuleEventKind,
     SessionResult,
     Submission,
     SubmissionStatus,
@@ -25,6 +30,10 @@ from app.models.workers import WorkerHeartbeat
 
 __all__ = [
     "ACTIVE_STATUSES",
+    "QUOTA_STATUSES",
+    "RANKED_STATUSES",
+    "RESCORE_STATUSES",
+    "TERMINAL_STATUSES",
     "AggregateResult",
     "ApiToken",
     "Base",
@@ -35,6 +44,7 @@ __all__ = [
     "Method",
     "QuotaCounter",
     "RuleEvent",
+    "RuleEventKind",
     "SessionResult",
     "StoredFile",
     "Submission",

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from datetime import datetime, timedelta
 
 from app.core.errors import HTTPError
-from app.models import RuleEvent, Track, User
+from app.models import RuleEvent, RuleEventKind, Track, User
 from app.submissions.exceptions import QuotaExceeded
 from app.submissions.quota_repository import REFUSED_UPLOAD_EVENT, RESCORE_EVENT, QuotaRepository
 from app.submissions.repository import SubmissionRepository
@@ -152,7 +152,11 @@ def check_and_reserve(repo: SubmissionRepository, user: User, track: Track, now:
         )
         error.audit.append(
             RuleEvent(
-                user_id=user.id, track_id=track.id, kind="quota_refused", detail=error.detail, created_at=now
+                user_id=user.id,
+                track_id=track.id,
+                kind=RuleEventKind.QUOTA_REFUSED,
+                detail=error.detail,
+                created_at=now,
             )
         )
         raise error

@@ -16,18 +16,17 @@ from sqlalchemy import ColumnElement, and_, func, or_, select
 from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.orm import Session, aliased
 
-from app.models import QuotaCounter, RuleEvent, Submission, SubmissionStatus
-from app.submissions.repository import QUOTA_STATUSES
+from app.models import QUOTA_STATUSES, QuotaCounter, RuleEvent, RuleEventKind, Submission, SubmissionStatus
 
 Quota = Literal["normal", "rejected"]
 
-RESCORE_EVENT = "rescore"
-REFUSED_UPLOAD_EVENT = "upload_refused"
+RESCORE_EVENT = RuleEventKind.RESCORE
+REFUSED_UPLOAD_EVENT = RuleEventKind.UPLOAD_REFUSED
 # Outcomes (rule event kinds) that take a submission out of the normal quota.
 _UNCHARGED_OUTCOMES = (
-    SubmissionStatus.FAILED.value,
-    SubmissionStatus.REJECTED.value,
-    SubmissionStatus.CANCELLED.value,
+    RuleEventKind.FAILED.value,
+    RuleEventKind.REJECTED.value,
+    RuleEventKind.CANCELLED.value,
 )
 
 
@@ -75,7 +74,7 @@ def charged(quota: Quota) -> ColumnElement[bool]:
     if quota == "rejected":
         return or_(
             and_(never_rescored, Submission.status == SubmissionStatus.REJECTED.value),
-            and_(~never_rescored, _outcome_before_first_rescore((SubmissionStatus.REJECTED.value,))),
+            and_(~never_rescored, _outcome_before_first_rescore((RuleEventKind.REJECTED.value,))),
         )
     raise ValueError(f"quota must be 'normal' or 'rejected', not {quota!r}")
 

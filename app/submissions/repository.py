@@ -10,6 +10,7 @@ from sqlalchemy import ColumnElement, Row, Subquery, and_, case, func, or_, sele
 from sqlalchemy.orm import Session
 
 from app.models import (
+    QUOTA_STATUSES,
     AggregateResult,
     GroundTruthVersion,
     Method,
@@ -20,15 +21,7 @@ from app.models import (
     Track,
 )
 
-# Statuses that use up the normal quota: everything a user caused, except a system fault (`failed`),
-# a bad upload (`rejected`, its own small quota) and a submission cancelled before scoring.
-QUOTA_STATUSES = (
-    SubmissionStatus.RECEIVED,
-    SubmissionStatus.QUEUED,
-    SubmissionStatus.RUNNING,
-    SubmissionStatus.SCORED,
-    SubmissionStatus.WITHDRAWN,
-)
+__all__ = ["QUOTA_STATUSES", "MethodRepository", "SubmissionRepository"]
 
 
 def shown_aggregates(current: ColumnElement[bool], *where: ColumnElement[bool]) -> Subquery:
