@@ -24,10 +24,10 @@ from pydantic import ValidationError
 from sqlalchemy.exc import DataError, DisconnectionError, IntegrityError, OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeout
 from starlette.exceptions import HTTPException as StarletteHTTPException
-from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from app.core.db import Database, ping
 from app.core.errors import HTTPError, UserError
+from app.core.http_guards import RequestGuards, SecurityHeaders
 from app.core.queue import TaskQueue
 from app.core.settings import Settings, get_settings
 from app.scoring.errors import ScoringError
@@ -35,59 +35,12 @@ from app.scoring.errors import ScoringError
 log = logging.getLogger(__name__)
 
 API_PREFIX = "/api/v1"
-MULTIPART_OVERHEAD_BYTES = 1 << 20
 
 
 def error_response(
     status: int, code: str, detail: str, headers: dict[str, str] | None = None
 ) -> JSONResponse:
     return JSONResponse({"error": code, "detail": detail}, status_code=status, headers=headers)
-
-
-class BodySizeLimit:
-    """Refuse request bodies above `max_bytes` on upload routes while they stream (413), before
-    they are spooled: a `Content-Length` above the limit is refused at once; a chunked body is cut
-    off when the running count exceeds it."""
-
-    def __init__(self, app: ASGIApp, max_bytes: int, prefixes: tuple[str, ...]) -> None:
-        self.app = app
-        self.max_bytes = max_bytes
-        self.prefixes = prefixes
-
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if (
-            scope["type"] != "http"
-            or scope["method"] != "POST"
-            or not scope["path"].startswith(self.prefixes)
-        ):
-            await self.app(scope, receive, send)
-            return
-        detail = f"request body larger than {self.max_bytes} bytes"
-        for key, value in scope.get("headers", []):
-            if key == b"content-length" and value.isdigit() and int(value) > self.max_bytes:
-                await error_response(413, "upload_too_large", detail)(scope, receive, send)
-                return
-        received = 0
-        refused = False
-
-        async def limited_receive() -> Message:
-            nonlocal received, refused
-            if refused:
-                return {"type": "http.disconnect"}
-            message = await receive()
-            if message["type"] == "http.request":
-                received += len(message.get("body", b""))
-                if received > self.max_bytes:
-                    refused = True
-                    await error_response(413, "upload_too_large", detail)(scope, receive, send)
-                    return {"type": "http.disconnect"}
-            return message
-
-        async def guarded_send(message: Message) -> None:
-            if not refused:
-                await send(message)
-
-        await self.app(scope, limited_receive, guarded_send)
 
 
 def _validation_detail(exc: RequestValidationError | ValidationError) -> str:
@@ -236,8 +189,9 @@ def create_app(
         app.include_router(router, prefix=API_PREFIX)
     install_error_handlers(app)
     app.add_middleware(
-        BodySizeLimit,
-        max_bytes=settings.max_upload_bytes + MULTIPART_OVERHEAD_BYTES,
-        prefixes=(f"{API_PREFIX}/submissions",),
+        RequestGuards,
+        upload_limit_bytes=settings.max_upload_bytes,
+        upload_prefixes=(f"{API_PREFIX}/submissions",),
     )
+    app.add_middleware(SecurityHeaders, docs_paths=("/api/docs", "/api/docs/oauth2-redirect"))
     return app

@@ -6,6 +6,8 @@ from datetime import datetime
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from app.core.text import Name, Text
+
 
 class UserRead(BaseModel):
     model_config = ConfigDict(from_attributes=True)
@@ -19,10 +21,10 @@ class UserRead(BaseModel):
 class TokenCreate(BaseModel):
     """Create a token. Authenticate with a bearer token, or give `login` + `password` here."""
 
-    name: str = Field(min_length=1, max_length=100)
+    name: Name = Field(min_length=1, max_length=100)
     lifetime_days: int | None = Field(default=None, ge=1, le=3650, description="default: server setting")
-    login: str | None = Field(default=None, description="user name or e-mail (when not using a token)")
-    password: str | None = None
+    login: Name | None = Field(default=None, description="user name or e-mail (when not using a token)")
+    password: Text | None = Field(default=None, max_length=1024)
 
 
 class TokenRead(BaseModel):

@@ -45,7 +45,12 @@ class Settings(BaseSettings):
     # Uploads (DESIGN §6). Sizes in bytes.
     max_upload_bytes: int = Field(default=64 * 1024 * 1024, gt=0)
     max_archive_files: int = Field(default=512, gt=0)
-    max_uncompressed_bytes: int = Field(default=512 * 1024 * 1024, gt=0)
+    # Archive caps, from the largest real submission: the paper preset's mapping/odometry baselines
+    # are 21.4 MB zips holding 45 files, 49.4 MB in all, the largest file 11.7 MB (a 2 h session at
+    # 10 Hz). 64 MiB per file is 5.7x that (a 2 h session at ~55 Hz); 128 MiB in all is 2.7x the
+    # largest archive. A worker parsing an archive at the caps stays well under 1 GiB.
+    max_member_bytes: int = Field(default=64 * 1024 * 1024, gt=0)
+    max_uncompressed_bytes: int = Field(default=128 * 1024 * 1024, gt=0)
     max_compression_ratio: float = Field(default=200.0, gt=1.0)
 
     # Scoring lifecycle: lease a worker holds on a running submission, how long a queued submission

@@ -10,6 +10,7 @@ from fastapi import APIRouter, Query
 from fastapi.responses import Response
 
 from app.accounts.dependencies import OptionalUser
+from app.core.csv_cells import FormulaSafeWriter
 from app.core.deps import SessionDep
 from app.leaderboard import service
 from app.leaderboard.schemas import LeaderboardRead, SessionLeaderboardRead
@@ -51,7 +52,7 @@ def export_leaderboard_csv(
     board = service.leaderboard(db, track, viewer=user, setting=setting)
     keys = [c["key"] for c in board["columns"]]
     out = io.StringIO()
-    writer = csv.writer(out, lineterminator="\n")
+    writer = FormulaSafeWriter(csv.writer(out, lineterminator="\n"))
     writer.writerow(["rank", "submission_id", "method", "owner", "setting", "complete", *keys])
     for e in board["entries"]:
         writer.writerow(

@@ -5,16 +5,18 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Form, Query, Response, UploadFile, status
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy.orm import Session
 
 from app.accounts.dependencies import AdminUser, CurrentUser, OptionalUser
 from app.core.deps import EntityId, SessionDep, SettingsDep, TasksDep
 from app.core.errors import Forbidden
+from app.core.text import Name
 from app.models import Submission, User, utcnow
 from app.submissions import service
 from app.submissions.exceptions import SubmissionNotFound
 from app.submissions.quota import QuotaStatus
+from app.submissions.redaction import redact_hidden_transform
 from app.submissions.repository import MethodRepository, SubmissionRepository
 from app.submissions.schemas import (
     MethodUpdate,
@@ -46,13 +48,16 @@ def submission_read(db: Session, submission: Submission, viewer: User | None) ->
     results = None
     if aggregate is not None:
         names = {s.id: s.name for s in submission.track.benchmark.sessions}
+        hidden = {s.name for s in submission.track.benchmark.sessions if not s.groundtruth_public}
         version_numbers = {v.id: v.number for v in _versions(db, submission)}
         results = ResultsRead(
             gt_version=version_numbers.get(aggregate.gt_version_id, 0),
             scorer_version=aggregate.scorer_version,
             complete=aggregate.complete,
             aggregate=dict(aggregate.metrics),
-            sessions={names[r.session_id]: {"ok": r.ok, "error": r.error, **r.metrics} for r in rows},
+            sessions=redact_hidden_transform(
+                {names[r.session_id]: {"ok": r.ok, "error": r.error, **r.metrics} for r in rows}, hidden
+            ),
         )
     history: list[dict[str, Any]] = []
     if aggregate is not None:
@@ -267,7 +272,7 @@ def moderate_submission(
 
 
 class RescoreRequest(BaseModel):
-    track: str | None = None
+    track: Name | None = Field(default=None, max_length=100)
     force: bool = False
 
 

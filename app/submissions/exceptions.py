@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from app.core.errors import (
     Conflict,
+    Forbidden,
     NotFound,
     PayloadTooLarge,
     TooManyRequests,
@@ -35,6 +36,13 @@ class InvalidArchive(UnprocessableEntity):
     code = "invalid_archive"
 
 
+class ArchiveTooLarge(InvalidArchive):
+    """An archive or member that expands beyond a size cap (413; the message names the limit)."""
+
+    status_code = 413
+    code = "archive_too_large"
+
+
 class UploadTooLarge(PayloadTooLarge):
     code = "upload_too_large"
 
@@ -47,3 +55,9 @@ class InvalidTransition(Conflict):
     """The submission's status does not allow the operation (e.g. publishing before it is scored)."""
 
     code = "invalid_state"
+
+
+class NotOwner(Forbidden):
+    """An action only the submission's owner may take (publishing), attempted by an admin."""
+
+    code = "not_owner"

@@ -7,19 +7,21 @@ from typing import Any
 
 from pydantic import BaseModel, Field
 
+from app.core.text import Name, Text
+
 
 class SubmissionCreate(BaseModel):
     """The form fields of `POST /api/v1/submissions` (the file comes separately)."""
 
-    track: str = Field(min_length=1, max_length=100)
-    method_name: str = Field(min_length=1, max_length=100)
-    format: str = "tum"
-    description: str = Field(default="", max_length=10_000)
-    setting: str = Field(default="", max_length=100, description="sensors used: mono, stereo, +IMU, ...")
+    track: Name = Field(min_length=1, max_length=100)
+    method_name: Name = Field(min_length=1, max_length=100)
+    format: Name = "tum"
+    description: Text = Field(default="", max_length=10_000)
+    setting: Name = Field(default="", max_length=100, description="sensors used: mono, stereo, +IMU, ...")
     runtime_s: float | None = Field(default=None, ge=0, allow_inf_nan=False)
-    hardware: str = Field(default="", max_length=200)
-    paper_url: str = Field(default="", max_length=500)
-    code_url: str = Field(default="", max_length=500)
+    hardware: Name = Field(default="", max_length=200)
+    paper_url: Name = Field(default="", max_length=500)
+    code_url: Name = Field(default="", max_length=500)
     monocular: bool | None = Field(
         default=None, description="scale-free method: Sim(3) on mapping tracks (None: keep the method's)"
     )
@@ -29,13 +31,13 @@ class SubmissionCreate(BaseModel):
 class MethodUpdate(BaseModel):
     """A method owner's edit of its metadata; limits as for `SubmissionCreate` (and the columns)."""
 
-    setting: str | None = Field(default=None, max_length=100)
+    setting: Name | None = Field(default=None, max_length=100)
     monocular: bool | None = None
-    description: str | None = Field(default=None, max_length=10_000)
+    description: Text | None = Field(default=None, max_length=10_000)
     runtime_s: float | None = Field(default=None, ge=0, allow_inf_nan=False)
-    hardware: str | None = Field(default=None, max_length=200)
-    paper_url: str | None = Field(default=None, max_length=500)
-    code_url: str | None = Field(default=None, max_length=500)
+    hardware: Name | None = Field(default=None, max_length=200)
+    paper_url: Name | None = Field(default=None, max_length=500)
+    code_url: Name | None = Field(default=None, max_length=500)
 
 
 class QuotaRead(BaseModel):

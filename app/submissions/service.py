@@ -7,6 +7,7 @@ is published, not hidden and not expired, and never learn the owner of an anonym
 
 from __future__ import annotations
 
+import io
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -25,6 +26,7 @@ from app.models import (
     Benchmark,
     Method,
     RuleEvent,
+    StoredFile,
     Submission,
     SubmissionStatus,
     Track,
@@ -40,6 +42,7 @@ from app.submissions.exceptions import (
     InvalidSubmission,
     InvalidTransition,
     NoBenchmark,
+    NotOwner,
     SubmissionNotFound,
     TrackNotFound,
     UploadTooLarge,
@@ -104,6 +107,15 @@ def _method_for(db: Session, user: User, form: SubmissionCreate) -> Method:
     return method
 
 
+def _rewound(upload: BinaryIO, stored: StoredFile) -> BinaryIO:
+    """The upload from its start, to check it as a stream (a spooled file: on disk when large);
+    the stored copy, uncompressed, only when the upload cannot seek."""
+    if upload.seekable():
+        upload.seek(0)
+        return upload
+    return io.BytesIO(storage.decode(stored))
+
+
 @dataclass(frozen=True)
 class CreatedSubmission:
     submission: Submission
@@ -157,7 +169,7 @@ def create_submission(
         raise too_large from None
     sessions = track_session_names(db, track)
     try:
-        files = archive.session_files(storage.decode(stored), safe_name, sessions, limits)
+        files = archive.check_upload(_rewound(upload, stored), safe_name, sessions, limits)
     except InvalidArchive as refused:
         # Bad input at upload time counts against the small rejected quota (DESIGN §6) like a file
         # the worker rejects; the rule event is an audit row, stored after the request rolls back.
@@ -230,8 +242,12 @@ def get_managed(db: Session, submission_id: int, user: User) -> Submission:
 
 def publish(db: Session, submission_id: int, user: User, *, now: datetime | None = None) -> Submission:
     """Make a scored submission public. One being re-scored (queued/running/failed again, with
-    results from before) can be published too: the leaderboard ranks it on those results."""
+    results from before) can be published too: the leaderboard ranks it on those results.
+    Only the owner publishes: results stay private until the owner decides (an admin may hide or
+    unpublish another user's entry, never make it public)."""
     submission = get_managed(db, submission_id, user)
+    if submission.user_id != user.id:
+        raise NotOwner(f"submission {submission_id} is not yours: only its owner can publish it")
     rescoring = (
         submission.status in RANKED_STATUSES
         and SubmissionRepository(db).latest_aggregate(submission.id) is not None

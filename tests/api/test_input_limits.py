@@ -69,11 +69,53 @@ def test_method_edits_beyond_the_columns_are_422(client: Any, alice: Any, db: Se
     assert client.patch(url, headers=alice, json={"setting": "stereo+IMU"}).status_code == 200
 
 
-def test_a_nul_character_in_text_is_refused_not_a_crash(client: Any, alice: Any) -> None:
+def test_a_nul_character_in_the_url_is_422_naming_the_parameter(client: Any, alice: Any) -> None:
     leaderboard = client.get("/api/v1/leaderboards/a%00b")
-    assert leaderboard.status_code in (404, 422), leaderboard.text
-    # PostgreSQL text cannot hold NUL (422); SQLite stores it. Neither may crash.
-    token = client.post("/api/v1/tokens", headers=alice, json={"name": "a\u0000b"})
-    assert token.status_code in (201, 422), token.text
-    if token.status_code == 422:
-        assert token.json()["error"] == "invalid_value"
+    assert leaderboard.status_code == 422, leaderboard.text
+    assert leaderboard.json() == {"error": "invalid_request", "detail": "path: NUL characters are not allowed"}
+    query = client.get("/api/v1/leaderboards/odometry?setting=mono%00")
+    assert query.status_code == 422, query.text
+    assert query.json()["detail"] == "setting: NUL characters are not allowed"
+
+
+@pytest.mark.parametrize("field", ["name", "login", "password"])
+def test_a_nul_character_in_a_token_request_is_422_naming_the_field(client: Any, alice: Any, field: str) -> None:
+    body = {"name": "t", "login": "alice", "password": "password-123", field: "a\u0000b"}
+    response = client.post("/api/v1/tokens", json=body)
+    assert response.status_code == 422, response.text
+    assert response.json() == {
+        "error": "invalid_request",
+        "detail": f"{field}: Value error, NUL characters are not allowed",
+    }
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("description", "first line\nsecond\u0000", "NUL characters are not allowed"),
+        ("method_name", "m\u0000", "NUL characters are not allowed"),
+        ("method_name", "bell\u0007", "control character U+0007 is not allowed"),
+        ("setting", "mono\u009b", "control character U+009B is not allowed"),
+    ],
+)
+def test_nul_and_control_characters_in_upload_fields_are_422_naming_the_field(
+    client: Any, alice: Any, field: str, value: str, message: str
+) -> None:
+    fields = {"method": value} if field == "method_name" else {field: value}
+    response = upload(client, alice, trajectory_archive(), **fields)
+    assert response.status_code == 422, response.text
+    assert response.json() == {"error": "invalid_request", "detail": f"{field}: Value error, {message}"}
+
+
+def test_a_nul_character_in_a_method_edit_is_422_and_newlines_in_a_description_are_kept(
+    client: Any, alice: Any, db: Session
+) -> None:
+    accepted = upload(client, alice, trajectory_archive())
+    assert accepted.status_code == 202, accepted.text
+    method_id = client.get("/api/v1/methods", headers=alice).json()[0]["id"]
+    url = f"/api/v1/methods/{method_id}"
+    refused = client.patch(url, headers=alice, json={"hardware": "x\u0000"})
+    assert refused.status_code == 422, refused.text
+    assert refused.json()["detail"] == "hardware: Value error, NUL characters are not allowed"
+    kept = client.patch(url, headers=alice, json={"description": "line one\n\tline two"})
+    assert kept.status_code == 200 and kept.json()["description"] == "line one\n\tline two"
