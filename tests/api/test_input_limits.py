@@ -72,14 +72,19 @@ def test_method_edits_beyond_the_columns_are_422(client: Any, alice: Any, db: Se
 def test_a_nul_character_in_the_url_is_422_naming_the_parameter(client: Any, alice: Any) -> None:
     leaderboard = client.get("/api/v1/leaderboards/a%00b")
     assert leaderboard.status_code == 422, leaderboard.text
-    assert leaderboard.json() == {"error": "invalid_request", "detail": "path: NUL characters are not allowed"}
+    assert leaderboard.json() == {
+        "error": "invalid_request",
+        "detail": "path: NUL characters are not allowed",
+    }
     query = client.get("/api/v1/leaderboards/odometry?setting=mono%00")
     assert query.status_code == 422, query.text
     assert query.json()["detail"] == "setting: NUL characters are not allowed"
 
 
 @pytest.mark.parametrize("field", ["name", "login", "password"])
-def test_a_nul_character_in_a_token_request_is_422_naming_the_field(client: Any, alice: Any, field: str) -> None:
+def test_a_nul_character_in_a_token_request_is_422_naming_the_field(
+    client: Any, alice: Any, field: str
+) -> None:
     body = {"name": "t", "login": "alice", "password": "password-123", field: "a\u0000b"}
     response = client.post("/api/v1/tokens", json=body)
     assert response.status_code == 422, response.text
