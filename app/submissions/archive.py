@@ -155,7 +155,8 @@ def _checked_members(archive: zipfile.ZipFile, limits: ArchiveLimits) -> list[zi
     seen: set[str] = set()
     for info in archive.infolist():
         name = info.filename
-        check_member_name(name)
+        # zipfile cuts a name at its first NUL; the name as stored is `orig_filename`.
+        check_member_name(info.orig_filename)
         if name in seen:
             raise InvalidArchive(f"archive member {name!r} appears twice: an ambiguous archive")
         seen.add(name)

@@ -205,3 +205,44 @@ def test_status_shows_counts_and_nothing_about_any_user(client: Any, loaded: Ses
     assert all(isinstance(v, int) for v in body["submissions"].values())
     assert "secretive" not in response.text and "unreleased-method" not in response.text
     assert set(body["submissions"]) <= {s.value for s in SubmissionStatus}  # statuses, not users
+
+
+# ---- archives over the API (both backends) -------------------------------------------------------
+
+
+def test_archives_with_lying_headers_duplicates_or_over_the_caps_are_refused_naming_why(
+    client: Any, api_settings: Any, loaded: Session
+) -> None:
+    from fastapi.testclient import TestClient
+
+    from app.main import create_app
+    from tests.submissions.test_archive import NAMES, _patch_central_size, _patch_directory_count, _zip
+
+    db = loaded
+    headers = token_for(db, make_user(db, "alice"))
+    good = trajectory_archive()
+    wrong_size = upload(
+        client, headers, _patch_central_size(_zip([(NAMES[0], b"a\n"), (NAMES[1], b"b\n")]), 0, 9)
+    )
+    assert wrong_size.status_code == 422, wrong_size.text
+    assert wrong_size.json() == {
+        "error": "invalid_archive",
+        "detail": f"zip header of member '{NAMES[0]}': declares 9 bytes, the content holds 2",
+    }
+    wrong_count = upload(client, headers, _patch_directory_count(good, 7))
+    assert wrong_count.status_code == 422 and "counts 7 entries" in wrong_count.json()["detail"]
+    with pytest.warns(UserWarning):
+        twice = _zip([(NAMES[0], b"a\n"), (NAMES[1], b"b\n"), (NAMES[1], b"c\n")])
+    duplicate = upload(client, headers, twice)
+    assert duplicate.status_code == 422 and "appears twice" in duplicate.json()["detail"]
+    small = api_settings.model_copy(update={"max_member_bytes": 1000, "max_uncompressed_bytes": 1500})
+    with TestClient(create_app(small)) as capped:
+        member = capped.post(
+            "/api/v1/submissions",
+            headers=headers,
+            data={"track": "odometry", "method_name": "m"},
+            files={"file": ("r.zip", good, "application/zip")},
+        )
+    assert member.status_code == 413, member.text
+    assert member.json()["error"] == "archive_too_large"
+    assert "the limit per file (MAX_MEMBER_BYTES) is 1000" in member.json()["detail"]
