@@ -82,6 +82,7 @@ def celery_config(settings: Settings) -> dict[str, Any]:
         "task_acks_late": True,
         "task_reject_on_worker_lost": True,
         "worker_prefetch_multiplier": 1,
+        "worker_max_memory_per_child": settings.worker_max_memory_mib * 1024,  # KiB; recycle after the task
         "worker_cancel_long_running_tasks_on_connection_loss": True,
         "task_soft_time_limit": soft,
         "task_time_limit": hard,

@@ -9,7 +9,7 @@ from fastapi import Depends, Request
 from app.accounts import service
 from app.accounts.exceptions import NotAuthenticated
 from app.core.deps import SAFE_METHODS, SessionDep
-from app.models import User
+from app.models import ApiToken, User
 
 
 def _bearer(request: Request) -> str | None:
@@ -22,12 +22,17 @@ def _bearer(request: Request) -> str | None:
     return value.strip()
 
 
-def get_optional_user(request: Request, db: SessionDep) -> User | None:
+def get_optional_token(request: Request, db: SessionDep) -> ApiToken | None:
+    """The request's valid bearer token, or None without an Authorization header."""
     token = _bearer(request)
     if token is None:
         return None
     # last_used_at is refreshed only by writing requests: they already hold the write lock.
-    return service.authenticate_token(db, token, touch=request.method not in SAFE_METHODS)
+    return service.authenticate_api_token(db, token, touch=request.method not in SAFE_METHODS)
+
+
+def get_optional_user(token: Annotated[ApiToken | None, Depends(get_optional_token)]) -> User | None:
+    return token.user if token is not None else None
 
 
 def get_current_user(user: Annotated[User | None, Depends(get_optional_user)]) -> User:
@@ -41,6 +46,7 @@ def get_admin_user(user: Annotated[User, Depends(get_current_user)]) -> User:
     return user
 
 
+OptionalToken = Annotated[ApiToken | None, Depends(get_optional_token)]
 OptionalUser = Annotated[User | None, Depends(get_optional_user)]
 CurrentUser = Annotated[User, Depends(get_current_user)]
 AdminUser = Annotated[User, Depends(get_admin_user)]

@@ -5,10 +5,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from datetime import datetime
 
-from sqlalchemy import func, or_, select
+from sqlalchemy import case, delete, func, or_, select
+from sqlalchemy.dialects.postgresql import insert as postgresql_insert
+from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from sqlalchemy.orm import Session
 
-from app.models import ApiToken, RuleEvent, User
+from app.models import ApiToken, LoginThrottle, User
 
 
 class UserRepository:
@@ -38,25 +40,48 @@ class UserRepository:
         return user
 
 
-class LoginFailureRepository:
-    """Failed password logins, kept in the rule-event ledger (kind `login_failed`, detail = login)."""
-
-    KIND = "login_failed"
+class LoginThrottleRepository:
+    """The bounded summary of refused logins (`LoginThrottle`: one row per scope and key)."""
 
     def __init__(self, db: Session) -> None:
         self.db = db
 
-    def since(self, login_key: str, since: datetime) -> Sequence[datetime]:
-        """Times of the failures for `login_key` after `since`, oldest first."""
+    def current(self, scope: str, key: str, window_start: datetime) -> LoginThrottle | None:
+        """The row of `key` if its window started after `window_start` (an older one counts nothing)."""
+        # populate_existing: the counters change by Core upserts, behind the identity map's back.
         return self.db.scalars(
-            select(RuleEvent.created_at)
-            .where(RuleEvent.kind == self.KIND, RuleEvent.detail == login_key, RuleEvent.created_at > since)
-            .order_by(RuleEvent.created_at)
-        ).all()
+            select(LoginThrottle)
+            .where(
+                LoginThrottle.scope == scope,
+                LoginThrottle.key == key,
+                LoginThrottle.window_started_at > window_start,
+            )
+            .execution_options(populate_existing=True)
+        ).first()
 
-    @classmethod
-    def event(cls, login_key: str, user: User | None, now: datetime) -> RuleEvent:
-        return RuleEvent(user_id=user.id if user else None, kind=cls.KIND, detail=login_key, created_at=now)
+    def record_failure(self, scope: str, key: str, now: datetime, window_start: datetime) -> None:
+        """Count one refused login for `key` in a single atomic upsert (concurrent refusals on
+        PostgreSQL add up); a window that started before `window_start` restarts at 1. Rows whose
+        last failure is older than the window are pruned, so the table stays bounded."""
+        dialect = self.db.get_bind().dialect.name
+        insert = postgresql_insert if dialect == "postgresql" else sqlite_insert
+        in_window = LoginThrottle.window_started_at > window_start
+        statement = insert(LoginThrottle).values(
+            scope=scope, key=key, window_started_at=now, failures=1, last_failure_at=now
+        )
+        statement = statement.on_conflict_do_update(
+            index_elements=[LoginThrottle.scope, LoginThrottle.key],
+            set_={
+                "failures": case((in_window, LoginThrottle.failures + 1), else_=1),
+                "window_started_at": case((in_window, LoginThrottle.window_started_at), else_=now),
+                "last_failure_at": now,
+            },
+        )
+        self.db.execute(statement)
+        self.db.execute(delete(LoginThrottle).where(LoginThrottle.last_failure_at <= window_start))
+
+    def count(self) -> int:
+        return int(self.db.scalar(select(func.count()).select_from(LoginThrottle)) or 0)
 
 
 class TokenRepository:
@@ -70,6 +95,12 @@ class TokenRepository:
         return self.db.scalars(
             select(ApiToken).where(ApiToken.user_id == user_id).order_by(ApiToken.id)
         ).all()
+
+    def get(self, token_id: int) -> ApiToken | None:
+        return self.db.get(ApiToken, token_id)
+
+    def children(self, token_ids: Sequence[int]) -> Sequence[ApiToken]:
+        return self.db.scalars(select(ApiToken).where(ApiToken.parent_token_id.in_(token_ids))).all()
 
     def get_of_user(self, user_id: int, token_id: int) -> ApiToken | None:
         return self.db.scalars(

@@ -76,7 +76,12 @@ def _persist_audit(db: Session, exc: HTTPError) -> None:
     if not exc.audit:
         return
     try:
-        db.add_all(exc.audit)
+        for item in exc.audit:
+            # An ORM row to add, or a callable that writes with the session (an upsert of a counter).
+            if callable(item):
+                item(db)
+            else:
+                db.add(item)
         db.commit()
     except Exception:
         db.rollback()

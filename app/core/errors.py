@@ -32,8 +32,9 @@ class HTTPError(UserError):
         self.headers = dict(headers or {})
         if code is not None:
             self.code = code
-        # Audit rows (ORM objects) to persist although the request's transaction is rolled back,
-        # e.g. the rule event of a refused upload; the request session dependency stores them.
+        # Audit rows (ORM objects, or callables taking the session) to persist although the
+        # request's transaction is rolled back, e.g. the rule event of a refused upload or a refused
+        # login's counter; the request session dependency stores them.
         self.audit: list[object] = []
 
 

@@ -53,6 +53,11 @@ class Settings(BaseSettings):
     max_uncompressed_bytes: int = Field(default=128 * 1024 * 1024, gt=0)
     max_compression_ratio: float = Field(default=200.0, gt=1.0)
 
+    # A worker pool process whose resident memory passed this after a task is replaced by a fresh
+    # one (Celery's worker_max_memory_per_child). Scoring an archive at the caps above takes a
+    # worker to well under this; see bench/bench_limits.py.
+    worker_max_memory_mib: int = Field(default=1024, gt=0)
+
     # Scoring lifecycle: lease a worker holds on a running submission, how long a queued submission
     # may wait unclaimed before the sweeper re-sends its task, and how many claims before `failed`.
     lease_s: float = Field(default=900.0, gt=0)

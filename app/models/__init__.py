@@ -1,6 +1,6 @@
 """The ORM: one import point (Alembic's env.py and the app import `Base` and every model from here)."""
 
-from app.models.accounts import ApiToken, User
+from app.models.accounts import ApiToken, LoginThrottle, User
 from app.models.base import Base, UTCDateTime, utcnow
 from app.models.benchmarks import (
     Benchmark,
@@ -31,6 +31,7 @@ __all__ = [
     "BenchmarkSession",
     "GroundTruthArray",
     "GroundTruthVersion",
+    "LoginThrottle",
     "Method",
     "QuotaCounter",
     "RuleEvent",
