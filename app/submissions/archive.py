@@ -25,6 +25,7 @@ import re
 import stat
 import struct
 import zipfile
+import zlib
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, BinaryIO
@@ -57,6 +58,18 @@ _ZIP64_LOCATOR_SIGNATURE = b"PK\x06\x07"
 _ZIP64_EOCD = struct.Struct("<4sQ2H2L4Q")
 _ZIP64_EOCD_SIGNATURE = b"PK\x06\x06"
 _MAX_COMMENT = 0xFFFF
+
+ZIP_ERRORS = (
+    zipfile.BadZipFile,
+    zlib.error,
+    struct.error,
+    EOFError,
+    NotImplementedError,  # an unsupported zip version or compression method
+    RuntimeError,
+    OSError,
+    ValueError,
+)
+"""What zipfile (and zlib under it) raise on damaged input: found by the hypothesis tests."""
 
 
 @dataclass(frozen=True)
@@ -137,7 +150,7 @@ def _directory_count(fp: BinaryIO) -> tuple[int, int] | None:
 def _open_zip(fp: BinaryIO) -> zipfile.ZipFile:
     try:
         archive = zipfile.ZipFile(fp)
-    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
+    except ZIP_ERRORS as exc:
         raise InvalidArchive(f"not a readable zip archive ({exc})") from None
     counts = _directory_count(fp)
     listed = len(archive.infolist())
@@ -225,7 +238,7 @@ def _stream_member(
                         "is larger"
                     )
                 yield chunk
-    except (zipfile.BadZipFile, EOFError, NotImplementedError, RuntimeError, OSError, ValueError) as exc:
+    except ZIP_ERRORS as exc:
         raise InvalidArchive(f"archive member {name!r} cannot be extracted ({exc})") from None
     if read != info.file_size:
         raise InvalidArchive(
