@@ -56,20 +56,27 @@ def fuzz_app(
         submission.published = True
         db.commit()
     database.dispose()
-    # A broker nobody listens on: tasks are sent (and dropped) like in production, never run eagerly.
+    # A Redis database nobody consumes (the conftest's claims use 1..14): tasks are sent as in
+    # production, never run eagerly, and flushed afterwards.
+    broker = redis_url.rsplit("/", 1)[0] + "/15"
     app = create_app(
         Settings(
             environment="test",
             secret_key=TEST_SECRET,
             data_dir=root / "data",
             database_url=url,
-            broker_url=redis_url.rsplit("/", 1)[0] + "/15",
+            broker_url=broker,
             worker_ping_timeout_s=0.05,
         )
     )
     yield app, callers
     app.state.database.dispose()
     app.state.queue.close()
+    import redis
+
+    client = redis.Redis.from_url(broker)
+    client.flushdb()
+    client.close()
 
 
 @pytest.mark.timeout(600)
