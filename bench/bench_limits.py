@@ -232,6 +232,7 @@ def api_scenario(tree: Path, what: str, send: Any) -> dict[str, Any]:
                         raise
                     time.sleep(0.2)
             before = _status_kib(api.pid, "VmRSS") / 1024
+            peak_before = _status_kib(api.pid, "VmHWM") / 1024  # start-up's own peak
             start = time.perf_counter()
             try:
                 response = send(client, base, headers)
@@ -243,7 +244,13 @@ def api_scenario(tree: Path, what: str, send: Any) -> dict[str, Any]:
     finally:
         api.terminate()
         api.wait(timeout=30)
-    return {"rss_before_mib": before, "peak_rss_mib": peak, "seconds": seconds, "answer": answer}
+    return {
+        "rss_before_mib": before,
+        "peak_before_mib": peak_before,
+        "peak_rss_mib": peak,
+        "seconds": seconds,
+        "answer": answer,
+    }
 
 
 def send_json(client: Any, base: str, _headers: dict[str, str]) -> Any:
@@ -295,7 +302,8 @@ def run_all(tree: Path, paper_zip: Path | None) -> dict[str, dict[str, Any]]:
 def _row(name: str, result: dict[str, Any]) -> str:
     if "rss_before_mib" in result:
         memory = (
-            f"RSS {result['rss_before_mib']:.0f} -> peak {result['peak_rss_mib']:.0f} MiB, "
+            f"RSS {result['rss_before_mib']:.0f} (peak {result['peak_before_mib']:.0f}) -> "
+            f"peak {result['peak_rss_mib']:.0f} MiB, "
             f"{result['seconds']:.1f} s"
         )
     else:
@@ -303,7 +311,7 @@ def _row(name: str, result: dict[str, Any]) -> str:
     answer = result.get("answer") or result["outcome"] + (
         f" ({result['poses']} poses)" if result.get("poses") else ""
     )
-    return f"  {name:<58} {memory:<34} {answer}"
+    return f"  {name:<58} {memory:<44} {answer}"
 
 
 def main() -> None:

@@ -25,6 +25,7 @@ from app.models import ApiToken, User, utcnow
 
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{1,63}$")
 EMAIL_RE = re.compile(r"^[^@\s]+@[^@\s]+$")
+CONTROL_RE = re.compile(r"[\x00-\x1f\x7f-\x9f]")
 MIN_PASSWORD_CHARS = 8
 LAST_USED_RESOLUTION = timedelta(minutes=5)
 _DUMMY_HASH = security.hash_password("not a real password")
@@ -34,7 +35,7 @@ def create_user(db: Session, name: str, email: str, password: str, *, admin: boo
     """A new user. Names: 2–64 of letters, digits, `_ . -`; passwords: at least 8 characters."""
     if not NAME_RE.match(name):
         raise InvalidUserData(f"user name {name!r}: use 2-64 letters, digits, '_', '.' or '-'")
-    if not EMAIL_RE.match(email):
+    if not EMAIL_RE.match(email) or CONTROL_RE.search(email):
         raise InvalidUserData(f"e-mail {email!r} is not an address")
     if len(password) < MIN_PASSWORD_CHARS:
         raise InvalidUserData(f"password: at least {MIN_PASSWORD_CHARS} characters")
