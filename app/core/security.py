@@ -13,25 +13,55 @@ from __future__ import annotations
 import hashlib
 import hmac
 import secrets
+import threading
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError, VerifyMismatchError
 
+from app.core.errors import ServiceUnavailable
+
+T = TypeVar("T")
 TOKEN_SCHEME = "dbk"
 _hasher = PasswordHasher()
 
+MAX_CONCURRENT_HASHES = 2
+"""Password hashes computed at once per process. Each argon2id hash takes 64 MiB and 4 threads:
+twenty concurrent logins would take 1.3 GB and every core, slowing every other request; beyond
+this many, a login waits for a slot (`HASH_WAIT_S`) and then gets 503 with Retry-After."""
+
+HASH_WAIT_S = 10.0
+_hash_slots = threading.BoundedSemaphore(MAX_CONCURRENT_HASHES)
+
+
+def _with_hash_slot(work: Callable[[], T]) -> T:
+    if not _hash_slots.acquire(timeout=HASH_WAIT_S):
+        raise ServiceUnavailable(
+            "too many logins are being checked at once; retry in a few seconds", headers={"Retry-After": "2"}
+        )
+    try:
+        return work()
+    finally:
+        _hash_slots.release()
+
 
 def hash_password(password: str) -> str:
-    return _hasher.hash(password)
+    return _with_hash_slot(lambda: _hasher.hash(password))
 
 
 def verify_password(password_hash: str, password: str) -> bool:
-    """True when `password` matches; never raises for a wrong password or a malformed hash."""
-    try:
-        return _hasher.verify(password_hash, password)
-    except (VerifyMismatchError, VerificationError, InvalidHashError):
-        return False
+    """True when `password` matches; never raises for a wrong password or a malformed hash (only
+    `ServiceUnavailable` when every hashing slot stays busy for `HASH_WAIT_S`)."""
+
+    def verify() -> bool:
+        try:
+            return _hasher.verify(password_hash, password)
+        except (VerifyMismatchError, VerificationError, InvalidHashError):
+            return False
+
+    return _with_hash_slot(verify)
 
 
 def password_needs_rehash(password_hash: str) -> bool:
