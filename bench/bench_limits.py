@@ -7,7 +7,9 @@ Inputs, built under bench/out/limits/ (gitignored) with a fixed seed:
 - `bomb-504mb.zip`: 10 MB of zip holding 45 members of 11.2 MB each (504 MB, ratio ~50, under the
   old 200 ratio limit and the old 512 MiB total), uploaded to the odometry track;
 - `valid-365mb.zip`: 33 MB of zip holding 45 valid TUM trajectories of 8.1 MB each (365 MB);
-- `valid-122mb.zip`: 15 of those trajectories (122 MB), the most the caps let through.
+- `valid-122mb.zip`: 15 of those trajectories (122 MB), the most the caps let through;
+- a login flood: 20 threads sending wrong logins with random names for 15 s, while the leaderboard
+  is read (its median read time idle and under the flood).
 
 Scenarios, each in a fresh process so that the peak resident set (`VmHWM`, `ru_maxrss`) is its own:
 - API: `uvicorn --factory app.main:create_app` on a migrated SQLite database with the tiny test
@@ -236,7 +238,9 @@ def api_scenario(tree: Path, what: str, send: Any) -> dict[str, Any]:
             start = time.perf_counter()
             try:
                 response = send(client, base, headers)
-                answer = f"{response.status_code} {response.text[:150]}"
+                answer = (
+                    response if isinstance(response, str) else f"{response.status_code} {response.text[:150]}"
+                )
             except httpx.HTTPError as exc:
                 answer = f"connection closed by the server ({type(exc).__name__})"
             seconds = time.perf_counter() - start
@@ -272,6 +276,53 @@ def send_bomb(client: Any, base: str, headers: dict[str, str]) -> Any:
         )
 
 
+def login_flood(client: Any, base: str, _headers: dict[str, str]) -> str:
+    """20 threads sending wrong logins with random names for FLOOD_S while the main thread reads
+    the leaderboard; the board's median read time idle and under the flood, and what the flood got."""
+    import statistics
+    import threading
+    import uuid
+    from collections import Counter
+
+    import httpx
+
+    def board_ms(count: int) -> float:
+        times = []
+        for _ in range(count):
+            start = time.perf_counter()
+            client.get(f"{base}/api/v1/leaderboards/odometry")
+            times.append(1000 * (time.perf_counter() - start))
+        return statistics.median(times)
+
+    idle = board_ms(20)
+    stop = time.monotonic() + FLOOD_S
+    answers: Counter[int] = Counter()
+    lock = threading.Lock()
+
+    def flood() -> None:
+        with httpx.Client(timeout=120) as own:
+            while time.monotonic() < stop:
+                response = own.post(
+                    f"{base}/api/v1/tokens",
+                    json={"name": "t", "login": uuid.uuid4().hex, "password": "wrong-guess"},
+                )
+                with lock:
+                    answers[response.status_code] += 1
+
+    threads = [threading.Thread(target=flood) for _ in range(20)]
+    for thread in threads:
+        thread.start()
+    time.sleep(1.0)
+    loaded = board_ms(20)
+    for thread in threads:
+        thread.join()
+    got = ", ".join(f"{n} x {code}" for code, n in sorted(answers.items()))
+    return f"board read p50 {idle:.0f} ms idle, {loaded:.0f} ms under the flood; flood got {got}"
+
+
+FLOOD_S = 15.0
+
+
 def worker_scenario(tree: Path, zip_path: Path) -> dict[str, Any]:
     child = subprocess.run(
         [sys.executable, __file__, "--role", "worker", str(zip_path)],
@@ -288,6 +339,7 @@ def run_all(tree: Path, paper_zip: Path | None) -> dict[str, dict[str, Any]]:
     results = {
         "API: 300 MB JSON to POST /tokens": api_scenario(tree, "json", send_json),
         "API: 10 MB zip expanding to 504 MB": api_scenario(tree, "bomb", send_bomb),
+        "API: 20 concurrent wrong logins, random names, 15 s": api_scenario(tree, "flood", login_flood),
         "worker: 33 MB zip expanding to 365 MB": worker_scenario(tree, valid_zip(OUT / "valid-365mb.zip")),
         # The most a worker accepts: 15 x 8.1 MB = 121.5 MB, just under MAX_UNCOMPRESSED_BYTES.
         "worker: 11 MB zip expanding to 122 MB (at the cap)": worker_scenario(
