@@ -19,6 +19,7 @@ import zipfile
 from typing import Any
 
 import numpy as np
+import pytest
 import yaml
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
@@ -136,6 +137,7 @@ def test_member_names_are_accepted_only_when_relative_printable_and_without_dot_
         assert session_to_filename(session) == name.rsplit("/", 1)[-1]
 
 
+@pytest.mark.filterwarnings("ignore:Duplicate name")  # zipfile warns when writing them; we refuse them
 @FUZZ
 @given(st.lists(st.text(min_size=1, max_size=40), min_size=1, max_size=6))
 def test_archives_with_arbitrary_member_names_are_read_or_refused_as_invalid(names: list[str]) -> None:
