@@ -50,6 +50,10 @@ def fuzz_app(
         load_tiny(db, root / "bench")
         owner = make_user(db, "fuzzer")
         admin = make_user(db, "root", admin=True)
+        # Hypothesis favours small ids: spare tokens take them, so that `DELETE /tokens/{id}`
+        # rarely revokes the callers' own tokens and the rest of the run stays authenticated.
+        for _ in range(100):
+            token_for(db, owner)
         callers = {"anonymous": {}, "user": token_for(db, owner), "admin": token_for(db, admin)}
         submission = submit(db, owner, trajectory_archive())
         score_submission(db, submission.id, worker_id="fuzz")
