@@ -46,8 +46,18 @@ class Settings(BaseSettings):
     # Uploads (DESIGN §6). Sizes in bytes.
     max_upload_bytes: int = Field(default=64 * 1024 * 1024, gt=0)
     max_archive_files: int = Field(default=512, gt=0)
-    max_uncompressed_bytes: int = Field(default=512 * 1024 * 1024, gt=0)
+    # Archive caps, from the largest real submission: the paper preset's mapping/odometry baselines
+    # are 21.4 MB zips holding 45 files, 49.4 MB in all, the largest file 11.7 MB (a 2 h session at
+    # 10 Hz). 64 MiB per file is 5.7x that (a 2 h session at ~55 Hz); 128 MiB in all is 2.7x the
+    # largest archive. A worker parsing an archive at the caps stays well under 1 GiB.
+    max_member_bytes: int = Field(default=64 * 1024 * 1024, gt=0)
+    max_uncompressed_bytes: int = Field(default=128 * 1024 * 1024, gt=0)
     max_compression_ratio: float = Field(default=200.0, gt=1.0)
+
+    # A worker pool process whose resident memory passed this after a task is replaced by a fresh
+    # one (Celery's worker_max_memory_per_child). Scoring an archive at the caps above takes a
+    # worker to well under this; see bench/bench_limits.py.
+    worker_max_memory_mib: int = Field(default=1024, gt=0)
 
     # Scoring lifecycle: the lease a worker holds on a running submission, renewed every
     # `lease_heartbeat_s` while it scores (a dead worker's submission is re-queued within about

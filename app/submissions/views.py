@@ -25,6 +25,7 @@ from app.models import Method, Submission, User, utcnow
 from app.scoring import SCORER_VERSION
 from app.submissions import service
 from app.submissions.exceptions import SubmissionNotFound
+from app.submissions.redaction import redact_hidden_transform
 from app.submissions.repository import MethodRepository, SubmissionRepository
 
 # ---- submissions ---------------------------------------------------------------------------------
@@ -84,6 +85,7 @@ def _submission_view(db: Session, submission: Submission, viewer: User | None) -
     history: list[ResultVersionView] = []
     if aggregate is not None:
         names = {s.id: s.name for s in submission.track.benchmark.sessions}
+        hidden = {s.name for s in submission.track.benchmark.sessions if not s.groundtruth_public}
         version_numbers = {
             v.id: v.number for v in BenchmarkRepository(db).gt_versions(submission.track.benchmark_id)
         }
@@ -92,7 +94,10 @@ def _submission_view(db: Session, submission: Submission, viewer: User | None) -
             scorer_version=aggregate.scorer_version,
             complete=aggregate.complete,
             aggregate=dict(aggregate.metrics),
-            sessions={names[r.session_id]: {"ok": r.ok, "error": r.error, **r.metrics} for r in rows},
+            # No fitted transform into a hidden session's ground-truth frame leaves the service.
+            sessions=redact_hidden_transform(
+                {names[r.session_id]: {"ok": r.ok, "error": r.error, **r.metrics} for r in rows}, hidden
+            ),
         )
         history = [
             ResultVersionView(

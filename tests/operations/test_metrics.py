@@ -8,7 +8,7 @@ from typing import Any
 from sqlalchemy import update
 from sqlalchemy.orm import Session
 
-from app.accounts.service import LOGIN_FAILURE_LIMIT
+from app.accounts.service import ACCOUNT_FREE_FAILURES
 from app.models import Track
 from tests.e2e.test_observability import value
 from tests.service_helpers import load_tiny, make_user, token_for, trajectory_archive, upload
@@ -65,7 +65,8 @@ def test_quota_refusals_and_login_throttling_are_counted_and_state_is_read_from_
     before = scrape(client)
     assert upload(client, alice, trajectory_archive()).status_code == 202
     assert upload(client, alice, trajectory_archive()).status_code == 429
-    for _ in range(LOGIN_FAILURE_LIMIT):
+    # After ACCOUNT_FREE_FAILURES refusals the account waits (1 s, 2 s, ...) before the next attempt.
+    for _ in range(ACCOUNT_FREE_FAILURES):
         client.post("/api/v1/tokens", json={"name": "t", "login": "bob", "password": "wrong"})
     throttled = client.post("/api/v1/tokens", json={"name": "t", "login": "bob", "password": "wrong"})
     assert throttled.status_code == 429
