@@ -17,6 +17,7 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from typing import Any
 
+import anyio.to_thread
 from fastapi import APIRouter, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
@@ -27,6 +28,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from app.core.db import Database, ping
+from app.core.deps import request_slots
 from app.core.errors import HTTPError, UserError
 from app.core.queue import TaskQueue
 from app.core.settings import Settings, get_settings
@@ -200,16 +202,31 @@ def health_router() -> APIRouter:
     return router
 
 
+MIN_SPARE_THREADS = 8
+
+
+def ensure_thread_capacity(db_slots: int) -> None:
+    """Give the worker-thread pool room for every database slot plus requests that need none."""
+    limiter = anyio.to_thread.current_default_thread_limiter()
+    limiter.total_tokens = max(limiter.total_tokens, db_slots + MIN_SPARE_THREADS)
+
+
 def create_app(
     settings: Settings | None = None, *, database: Database | None = None, queue: TaskQueue | None = None
 ) -> FastAPI:
     """The application for `settings` (default: the environment's)."""
     settings = settings or get_settings()
-    database = database or Database(settings.database_url, echo=settings.sql_echo)
+    database = database or Database(
+        settings.database_url,
+        echo=settings.sql_echo,
+        pool_size=settings.db_pool_size,
+        pool_timeout_s=settings.db_wait_s,
+    )
     queue = queue or TaskQueue(settings.broker_url)
 
     @asynccontextmanager
     async def lifespan(_: FastAPI) -> AsyncIterator[None]:
+        ensure_thread_capacity(settings.db_pool_size)
         yield
         database.dispose()
         queue.close()
@@ -226,6 +243,7 @@ def create_app(
     app.state.settings = settings
     app.state.database = database
     app.state.queue = queue
+    app.state.db_slots = request_slots(settings.db_pool_size)
 
     from app.accounts.endpoints import router as accounts
     from app.benchmarks.endpoints import router as benchmark

@@ -105,12 +105,15 @@ def run_dataset_load(args: argparse.Namespace) -> int:
     from app.benchmarks.service import load_benchmark
     from app.core.db import Database
     from app.core.settings import get_settings
+    from app.submissions.standings import ensure_current
 
     folder = read_benchmark(args.bench)
     database = Database(get_settings().database_url)
     try:
         with database.session() as db:
             report = load_benchmark(db, folder)
+            # A new ground-truth version changes which results each entry is ranked on.
+            ensure_current(db)
     finally:
         database.dispose()
     print(report.summary())

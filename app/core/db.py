@@ -24,8 +24,22 @@ SQLITE_BUSY_TIMEOUT_MS = 30_000
 _SQLITE_BEGIN_OPTION = "drivebench_sqlite_begin"
 
 
-def create_db_engine(url: str, *, echo: bool = False, pool_size: int = 10) -> Engine:
-    """An engine for `url`: `sqlite:///path` or `postgresql://...` (always driven by psycopg 3)."""
+DEFAULT_POOL_SIZE = 8
+DEFAULT_POOL_TIMEOUT_S = 15.0
+
+
+def create_db_engine(
+    url: str,
+    *,
+    echo: bool = False,
+    pool_size: int = DEFAULT_POOL_SIZE,
+    pool_timeout_s: float = DEFAULT_POOL_TIMEOUT_S,
+) -> Engine:
+    """An engine for `url`: `sqlite:///path` or `postgresql://...` (always driven by psycopg 3).
+
+    Both backends get a fixed pool of `pool_size` connections and no overflow: the API admits as
+    many requests to the database at once (`app.core.deps.db_slot`), so a request never waits for
+    a connection inside a thread."""
     parsed = make_url(url)
     if parsed.drivername in ("postgresql", "postgres"):
         parsed = parsed.set(drivername="postgresql+psycopg")
@@ -35,14 +49,26 @@ def create_db_engine(url: str, *, echo: bool = False, pool_size: int = 10) -> En
             from pathlib import Path
 
             Path(database).parent.mkdir(parents=True, exist_ok=True)
+        in_memory = not database or database == ":memory:" or "mode=memory" in database
+        pool_args: dict[str, Any] = (
+            {} if in_memory else {"pool_size": pool_size, "max_overflow": 0, "pool_timeout": pool_timeout_s}
+        )
         engine = create_engine(
             parsed,
             echo=echo,
             connect_args={"check_same_thread": False, "timeout": SQLITE_BUSY_TIMEOUT_MS / 1000},
+            **pool_args,
         )
         _configure_sqlite(engine)
         return engine
-    return create_engine(parsed, echo=echo, pool_pre_ping=True, pool_size=pool_size, max_overflow=pool_size)
+    return create_engine(
+        parsed,
+        echo=echo,
+        pool_pre_ping=True,
+        pool_size=pool_size,
+        max_overflow=0,
+        pool_timeout=pool_timeout_s,
+    )
 
 
 def _configure_sqlite(engine: Engine) -> None:
@@ -114,9 +140,18 @@ class Database:
     The API creates one in its lifespan, the worker in `worker_process_init`, the CLI per command.
     """
 
-    def __init__(self, url: str, *, echo: bool = False) -> None:
+    def __init__(
+        self,
+        url: str,
+        *,
+        echo: bool = False,
+        pool_size: int = DEFAULT_POOL_SIZE,
+        pool_timeout_s: float = DEFAULT_POOL_TIMEOUT_S,
+    ) -> None:
         self.url = url
         self.echo = echo
+        self.pool_size = pool_size
+        self.pool_timeout_s = pool_timeout_s
         self._engine: Engine | None = None
         self._factory: sessionmaker[Session] | None = None
         self._lock = threading.Lock()
@@ -125,7 +160,9 @@ class Database:
     def engine(self) -> Engine:
         with self._lock:
             if self._engine is None:
-                self._engine = create_db_engine(self.url, echo=self.echo)
+                self._engine = create_db_engine(
+                    self.url, echo=self.echo, pool_size=self.pool_size, pool_timeout_s=self.pool_timeout_s
+                )
                 self._factory = create_session_factory(self._engine)
             return self._engine
 

@@ -11,12 +11,21 @@ On SQLite, requests with an unsafe method (POST, PUT, PATCH, DELETE) begin with 
 (`lock_for_write`): they are writers, SQLite serialises writers anyway, and taking the lock first
 makes read-check-write sequences (quota) atomic and avoids lock-upgrade failures. GET requests read
 from a WAL snapshot without blocking anyone.
+
+Admission (`db_slot`): a process serves at most `DB_POOL_SIZE` requests that use the database at
+once, as many as its pool has connections. The others wait in the event loop, holding neither a
+thread nor a connection, and get 503 with `Retry-After` past `DB_WAIT_S`. Without it the thread
+pool (40 threads) outnumbers the connections, threads block inside the pool while requests that
+already hold a connection wait for a thread, and every client waits for the pool's timeout.
 """
 
 from __future__ import annotations
 
+import asyncio
 import logging
-from collections.abc import Iterator
+import math
+from collections.abc import AsyncIterator, Iterator
+from contextlib import asynccontextmanager
 from typing import Annotated
 
 from fastapi import Depends, Path, Request
@@ -46,7 +55,44 @@ def get_queue(request: Request) -> TaskQueue:
     return queue
 
 
-def get_db(request: Request) -> Iterator[Session]:
+class DatabaseBusy(HTTPError):
+    status_code = 503
+    code = "busy"
+
+
+def request_slots(pool_size: int) -> asyncio.Semaphore:
+    """The admission semaphore of one API process (one slot per pooled connection)."""
+    return asyncio.Semaphore(pool_size)
+
+
+@asynccontextmanager
+async def db_slot_context(request: Request) -> AsyncIterator[None]:
+    """Hold one of the process's database slots (503 `busy` after `DB_WAIT_S` of waiting)."""
+    slots: asyncio.Semaphore = request.app.state.db_slots
+    wait_s: float = request.app.state.settings.db_wait_s
+    try:
+        await asyncio.wait_for(slots.acquire(), timeout=wait_s)
+    except TimeoutError:
+        raise DatabaseBusy(
+            f"the service is busy (every database connection was in use for {wait_s:g} s); retry shortly",
+            headers={"Retry-After": str(max(1, math.ceil(wait_s / 3)))},
+        ) from None
+    try:
+        yield
+    finally:
+        slots.release()
+
+
+async def db_slot(request: Request) -> AsyncIterator[None]:
+    """Hold a database slot for the lifetime of the request's session."""
+    async with db_slot_context(request):
+        yield
+
+
+DbSlotDep = Annotated[None, Depends(db_slot, scope="function")]
+
+
+def get_db(request: Request, _slot: DbSlotDep) -> Iterator[Session]:
     database = get_database(request)
     tasks = TaskBuffer()
     request.state.tasks = tasks

@@ -42,6 +42,13 @@ class Settings(BaseSettings):
     secret_key: str = DEFAULT_SECRET_KEY
     sql_echo: bool = False
 
+    # Database connections of one process, and so how many of the API's requests use the database
+    # at once (the others wait, holding neither a thread nor a connection, up to `db_wait_s`, then
+    # get 503 with Retry-After). PostgreSQL's max_connections must cover every API process's pool
+    # plus the workers' (docs/operations.md).
+    db_pool_size: int = Field(default=8, ge=1, le=64)
+    db_wait_s: float = Field(default=15.0, gt=0)
+
     # Uploads (DESIGN §6). Sizes in bytes.
     max_upload_bytes: int = Field(default=64 * 1024 * 1024, gt=0)
     max_archive_files: int = Field(default=512, gt=0)

@@ -1,42 +1,86 @@
-"""/api/v1/leaderboards/{track}."""
+"""/api/v1/leaderboards/{track}: pages of the precomputed ranking, with ETags and CSV streaming."""
 
 from __future__ import annotations
 
 import csv
 import io
-from typing import Annotated
+from collections.abc import AsyncIterator
+from typing import Annotated, Any
 
-from fastapi import APIRouter, Query
-from fastapi.responses import Response
+from fastapi import APIRouter, Query, Request
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import Response, StreamingResponse
 
 from app.accounts.dependencies import OptionalUser
-from app.core.deps import SessionDep
+from app.core.deps import SessionDep, db_slot_context, get_database
+from app.core.http import cached_json
 from app.leaderboard import service
 from app.leaderboard.schemas import LeaderboardRead, SessionLeaderboardRead
+from app.models import User
 
 router = APIRouter(tags=["leaderboards"])
+
+DEFAULT_PAGE = 100
+MAX_PAGE = 1000
+CSV_PAGE = 1000
+
+Limit = Annotated[int, Query(ge=1, le=MAX_PAGE, description="entries per page")]
+Offset = Annotated[int, Query(ge=0, le=10_000_000, description="entries to skip (rank offset)")]
 
 
 @router.get("/leaderboards/{track}", response_model=LeaderboardRead)
 def read_leaderboard(
+    request: Request,
     track: str,
     db: SessionDep,
     user: OptionalUser,
-    setting: Annotated[str | None, Query(description="only methods with this setting")] = None,
+    setting: Annotated[
+        str | None, Query(max_length=100, description="only methods with this setting")
+    ] = None,
     mine: Annotated[bool, Query(description="also rank my unpublished entries (needs a token)")] = False,
-) -> LeaderboardRead:
-    """Published entries ranked per DESIGN §5 (complete first, ties to the earlier submission)."""
-    return LeaderboardRead.model_validate(
-        service.leaderboard(db, track, viewer=user, setting=setting, include_mine=mine)
+    limit: Limit = DEFAULT_PAGE,
+    offset: Offset = 0,
+) -> Response:
+    """Published entries ranked per DESIGN §5 (complete first, ties to the earlier submission), one
+    page at a time (`total` says how many there are). Answers `If-None-Match` with 304."""
+    board = service.leaderboard(
+        db, track, viewer=user, setting=setting, include_mine=mine, limit=limit, offset=offset
     )
+    return cached_json(request, LeaderboardRead.model_validate(board), public=user is None)
 
 
 @router.get("/leaderboards/{track}/sessions/{session:path}", response_model=SessionLeaderboardRead)
 def read_session_leaderboard(
-    track: str, session: str, db: SessionDep, user: OptionalUser
-) -> SessionLeaderboardRead:
+    request: Request,
+    track: str,
+    session: str,
+    db: SessionDep,
+    user: OptionalUser,
+    limit: Limit = DEFAULT_PAGE,
+    offset: Offset = 0,
+) -> Response:
     """The track's published entries ranked on one session (e.g. `B2_F1/2018-10-12_07-05-30`)."""
-    return SessionLeaderboardRead.model_validate(service.session_leaderboard(db, track, session, viewer=user))
+    board = service.session_leaderboard(db, track, session, viewer=user, limit=limit, offset=offset)
+    return cached_json(request, SessionLeaderboardRead.model_validate(board), public=user is None)
+
+
+def _csv_lines(rows: list[list[Any]]) -> str:
+    out = io.StringIO()
+    csv.writer(out, lineterminator="\n").writerows(rows)
+    return out.getvalue()
+
+
+def _csv_row(entry: dict[str, Any], keys: list[str]) -> list[Any]:
+    metrics = entry["metrics"]
+    return [
+        entry["rank"],
+        entry["submission_id"],
+        entry["method_name"],
+        entry["owner"] or "anonymous",
+        entry["setting"],
+        entry["complete"],
+        *("" if metrics.get(k) is None else repr(metrics[k]) for k in keys),
+    ]
 
 
 @router.get(
@@ -45,28 +89,45 @@ def read_session_leaderboard(
     responses={200: {"content": {"text/csv": {}}}},
 )
 def export_leaderboard_csv(
-    track: str, db: SessionDep, user: OptionalUser, setting: Annotated[str | None, Query()] = None
-) -> Response:
-    """The published leaderboard as CSV: rank, method, owner, setting, complete, then every column."""
-    board = service.leaderboard(db, track, viewer=user, setting=setting)
-    keys = [c["key"] for c in board["columns"]]
-    out = io.StringIO()
-    writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(["rank", "submission_id", "method", "owner", "setting", "complete", *keys])
-    for e in board["entries"]:
-        writer.writerow(
-            [
-                e["rank"],
-                e["submission_id"],
-                e["method_name"],
-                e["owner"] or "anonymous",
-                e["setting"],
-                e["complete"],
-                *("" if e["metrics"].get(k) is None else repr(e["metrics"][k]) for k in keys),
-            ]
-        )
-    return Response(
-        out.getvalue(),
+    request: Request,
+    track: str,
+    db: SessionDep,
+    user: OptionalUser,
+    setting: Annotated[str | None, Query(max_length=100)] = None,
+) -> StreamingResponse:
+    """The whole published leaderboard as CSV (rank, method, owner, setting, complete, then every
+    column), streamed a page at a time: each page is read in a short session of its own."""
+    head = service.leaderboard(db, track, viewer=user, setting=setting, limit=1)
+    keys = [c["key"] for c in head["columns"]]
+    database = get_database(request)
+    viewer_id = user.id if user is not None else None
+
+    def page(offset: int) -> list[dict[str, Any]]:
+        with database.session() as page_db:
+            viewer = page_db.get(User, viewer_id) if viewer_id is not None else None
+            entries: list[dict[str, Any]] = service.leaderboard(
+                page_db, track, viewer=viewer, setting=setting, limit=CSV_PAGE, offset=offset
+            )["entries"]
+            return entries
+
+    async def body() -> AsyncIterator[str]:
+        yield _csv_lines([["rank", "submission_id", "method", "owner", "setting", "complete", *keys]])
+        offset = 0
+        while True:
+            async with db_slot_context(request):
+                entries = await run_in_threadpool(page, offset)
+            if not entries:
+                return
+            yield _csv_lines([_csv_row(e, keys) for e in entries])
+            if len(entries) < CSV_PAGE:
+                return
+            offset += len(entries)
+
+    return StreamingResponse(
+        body(),
         media_type="text/csv",
-        headers={"Content-Disposition": f'attachment; filename="{board["track"]}-leaderboard.csv"'},
+        headers={
+            "Content-Disposition": f'attachment; filename="{head["track"]}-leaderboard.csv"',
+            "Cache-Control": "public, max-age=10" if user is None else "private, no-cache",
+        },
     )

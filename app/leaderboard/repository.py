@@ -1,22 +1,24 @@
-"""The ranking query: published, visible entries of a track with their latest results."""
+"""The ranking queries: published, visible entries of a track, read from the precomputed read model
+(`app.models.leaderboard`, kept by `app.submissions.standings`) in rank order, one page at a time."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from datetime import datetime
+from typing import Any
 
-from sqlalchemy import ColumnElement, Row, and_, case, func, or_, select
+from sqlalchemy import ColumnElement, func, or_, select
 from sqlalchemy.orm import Session
 
 from app.models import (
-    AggregateResult,
     GroundTruthVersion,
     Method,
-    SessionResult,
     Submission,
     SubmissionStatus,
     User,
 )
+from app.models.leaderboard import LeaderboardEntry, LeaderboardSessionEntry
 
 # Statuses whose latest results stay on the leaderboard: scored, and a previously scored entry that
 # is being re-scored (queued/running again) or whose re-score failed for a system fault (`failed`:
@@ -31,78 +33,108 @@ RANKED_STATUSES = (
 )
 
 
+# The columns a board row needs from the joined tables (never the submission's manifest or metrics).
+_ROW_COLUMNS = (
+    Submission.id.label("submission_id"),
+    Submission.status,
+    Submission.published,
+    Submission.anonymous,
+    Submission.is_baseline,
+    Submission.verified,
+    Submission.user_id,
+    Method.name.label("method_name"),
+    Method.setting,
+    Method.runtime_s,
+    Method.hardware,
+    User.name.label("owner"),
+)
+
+
+@dataclass(frozen=True)
+class BoardQuery:
+    """Which entries of a track a reader sees: published ones (plus every one of
+    `include_private_of`), not hidden, unexpired, in a ranked status, optionally of one setting."""
+
+    track_id: int
+    now: datetime
+    setting: str | None = None
+    include_private_of: int | None = None
+
+
 class LeaderboardRepository:
     def __init__(self, db: Session) -> None:
         self.db = db
 
-    def entries(
-        self,
-        track_id: int,
-        gt_version_id: int,
-        scorer_version: str,
-        now: datetime,
-        *,
-        setting: str | None = None,
-        include_private_of: int | None = None,
-    ) -> Sequence[Row[Submission, AggregateResult, GroundTruthVersion, Method, User]]:
-        """Rows (submission, aggregate, its ground-truth version, method, owner) of not hidden,
-        unexpired submissions in `RANKED_STATUSES` that have results; published ones, plus every one
-        of `include_private_of`.
-
-        The aggregate of each submission is the one for (`gt_version_id`, `scorer_version`) when it
-        exists, otherwise its most recent one (highest id: a scoring run replaces its rows), so an
-        entry keeps its last numbers while it is re-scored and switches when the new ones land."""
-        current = and_(
-            AggregateResult.gt_version_id == gt_version_id, AggregateResult.scorer_version == scorer_version
-        )
-        chosen = (
-            select(
-                AggregateResult.submission_id.label("submission_id"),
-                func.coalesce(
-                    func.max(case((current, AggregateResult.id))), func.max(AggregateResult.id)
-                ).label("aggregate_id"),
-            )
-            .join(Submission, Submission.id == AggregateResult.submission_id)
-            .where(Submission.track_id == track_id)
-            .group_by(AggregateResult.submission_id)
-            .subquery()
-        )
+    def _visible(self, query: Any, q: BoardQuery) -> Any:
+        """`query` (over submissions) restricted to the entries `q`'s reader sees."""
         visible: ColumnElement[bool] = Submission.published.is_(True)
-        if include_private_of is not None:
-            visible = or_(visible, Submission.user_id == include_private_of)
+        if q.include_private_of is not None:
+            visible = or_(visible, Submission.user_id == q.include_private_of)
+        query = query.join(Method, Method.id == Submission.method_id).where(
+            Submission.status.in_([s.value for s in RANKED_STATUSES]),
+            Submission.hidden.is_(False),
+            visible,
+            or_(Submission.expires_at.is_(None), Submission.expires_at > q.now),
+        )
+        if q.setting:
+            query = query.where(Method.setting == q.setting)
+        return query
+
+    def count(self, q: BoardQuery) -> int:
         query = (
-            select(Submission, AggregateResult, GroundTruthVersion, Method, User)
-            .join(chosen, chosen.c.submission_id == Submission.id)
-            .join(AggregateResult, AggregateResult.id == chosen.c.aggregate_id)
-            .join(GroundTruthVersion, GroundTruthVersion.id == AggregateResult.gt_version_id)
-            .join(Method, Method.id == Submission.method_id)
+            select(func.count())
+            .select_from(LeaderboardEntry)
+            .join(Submission, Submission.id == LeaderboardEntry.submission_id)
+            .where(LeaderboardEntry.track_id == q.track_id)
+        )
+        return int(self.db.scalar(self._visible(query, q)) or 0)
+
+    def page(self, q: BoardQuery, *, limit: int | None, offset: int) -> Sequence[Any]:
+        """Board rows in rank order: (LeaderboardEntry, gt version number, *_ROW_COLUMNS)."""
+        query = (
+            select(LeaderboardEntry, GroundTruthVersion.number.label("gt_number"), *_ROW_COLUMNS)
+            .join(Submission, Submission.id == LeaderboardEntry.submission_id)
+            .join(GroundTruthVersion, GroundTruthVersion.id == LeaderboardEntry.gt_version_id)
+            .join(User, User.id == Submission.user_id)
+            .where(LeaderboardEntry.track_id == q.track_id)
+        )
+        query = self._visible(query, q).order_by(
+            LeaderboardEntry.incomplete,
+            LeaderboardEntry.missing,
+            LeaderboardEntry.sort_value,
+            LeaderboardEntry.created_at,
+            LeaderboardEntry.submission_id,
+        )
+        rows: Sequence[Any] = self.db.execute(query.offset(offset).limit(limit)).all()
+        return rows
+
+    def session_page(
+        self, q: BoardQuery, session_id: int, *, limit: int | None, offset: int
+    ) -> Sequence[Any]:
+        """One session's board rows in its rank order: (LeaderboardSessionEntry, LeaderboardEntry,
+        gt version number, *_ROW_COLUMNS)."""
+        query = (
+            select(
+                LeaderboardSessionEntry,
+                LeaderboardEntry,
+                GroundTruthVersion.number.label("gt_number"),
+                *_ROW_COLUMNS,
+            )
+            .join(LeaderboardEntry, LeaderboardEntry.submission_id == LeaderboardSessionEntry.submission_id)
+            .join(Submission, Submission.id == LeaderboardSessionEntry.submission_id)
+            .join(GroundTruthVersion, GroundTruthVersion.id == LeaderboardEntry.gt_version_id)
             .join(User, User.id == Submission.user_id)
             .where(
-                Submission.track_id == track_id,
-                Submission.status.in_([s.value for s in RANKED_STATUSES]),
-                Submission.hidden.is_(False),
-                visible,
-                or_(Submission.expires_at.is_(None), Submission.expires_at > now),
+                LeaderboardSessionEntry.track_id == q.track_id,
+                LeaderboardSessionEntry.session_id == session_id,
             )
         )
-        if setting:
-            query = query.where(Method.setting == setting)
-        return self.db.execute(query).all()
-
-    def session_results(
-        self, versions: dict[int, tuple[int, str]], session_id: int
-    ) -> dict[int, SessionResult]:
-        """One session's result per submission, for the (ground-truth version id, scorer version) of
-        that submission's ranked aggregate (`versions`: submission id -> versions)."""
-        if not versions:
-            return {}
-        rows = self.db.scalars(
-            select(SessionResult).where(
-                SessionResult.submission_id.in_(list(versions)), SessionResult.session_id == session_id
-            )
-        ).all()
-        return {
-            r.submission_id: r
-            for r in rows
-            if versions[r.submission_id] == (r.gt_version_id, r.scorer_version)
-        }
+        query = self._visible(query, q).order_by(
+            LeaderboardSessionEntry.incomplete,
+            LeaderboardSessionEntry.missing,
+            LeaderboardSessionEntry.sort_value,
+            LeaderboardSessionEntry.created_at,
+            LeaderboardSessionEntry.submission_id,
+        )
+        rows: Sequence[Any] = self.db.execute(query.offset(offset).limit(limit)).all()
+        return rows

@@ -15,85 +15,21 @@ tie-breaker is the submission's upload time, which a re-score does not change.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
 from sqlalchemy.orm import Session
 
 from app.benchmarks import service as benchmarks
+from app.benchmarks.columns import COLUMNS, SESSION_COLUMNS, SESSION_RANK_BY, Column
 from app.benchmarks.repository import BenchmarkRepository
-from app.benchmarks.schema import RANK_METRICS, TrackKind
-from app.leaderboard.repository import LeaderboardRepository
+from app.benchmarks.schema import TrackKind
+from app.leaderboard.repository import BoardQuery, LeaderboardRepository
 from app.models import ACTIVE_STATUSES, User, utcnow
+from app.models.leaderboard import LeaderboardEntry, LeaderboardSessionEntry
 from app.scoring import SCORER_VERSION
+from app.submissions.exceptions import TrackNotFound
 from app.submissions.service import get_track
-
-
-@dataclass(frozen=True)
-class Column:
-    key: str
-    label: str
-    unit: str
-    higher_is_better: bool
-
-
-COLUMNS: dict[TrackKind, tuple[Column, ...]] = {
-    TrackKind.ODOMETRY: (
-        Column("t_err_pct", "t_err", "%", False),
-        Column("r_err_deg_per_m", "r_err", "deg/m", False),
-        Column("ate_rmse_m", "ATE RMSE", "m", False),
-        Column("rte_m", "RTE (Δ)", "m", False),
-        Column("rre_deg", "RRE (Δ)", "deg", False),
-        Column("length_ref_m", "L_ref", "m", True),
-        Column("length_est_m", "L_est", "m", True),
-        Column("coverage", "coverage", "", True),
-    ),
-    TrackKind.MAPPING: (
-        Column("ate_rmse_m", "mean ATE RMSE", "m", False),
-        Column("ate_median_m", "median ATE RMSE", "m", False),
-        Column("rte_m", "RTE (Δ)", "m", False),
-        Column("rre_deg", "RRE (Δ)", "deg", False),
-        Column("robustness_auc", "robustness AUC", "", True),
-        Column("t_err_pct", "t_err", "%", False),
-        Column("coverage", "coverage", "", True),
-    ),
-    TrackKind.PLACE_RECOGNITION: (
-        Column("n_tp_per_m", "N_tp / L", "1/m", True),
-        Column("n_tp_per_s", "N_tp / t_n", "1/s", True),
-        Column("s_prf", "s_PRF", "", False),
-        Column("n_p", "N_p", "", True),
-        Column("n_fp", "N_fp", "", False),
-        Column("strict_n_tp_per_m", "strict N_tp / L", "1/m", True),
-        Column("recall_0", "recall (0.25 m, 2°)", "%", True),
-        Column("recall_1", "recall (0.5 m, 5°)", "%", True),
-        Column("recall_2", "recall (5 m, 10°)", "%", True),
-    ),
-}
-
-
-def column_values(kind: TrackKind, metrics: dict[str, Any]) -> dict[str, Any]:
-    """The flat values of a track's columns from an aggregate's metrics."""
-    values: dict[str, Any] = {}
-    for column in COLUMNS[kind]:
-        if column.key == "robustness_auc":
-            values[column.key] = (metrics.get("robustness") or {}).get("auc")
-        elif column.key.startswith("recall_"):
-            percent = metrics.get("recall_percent") or []
-            index = int(column.key.removeprefix("recall_"))
-            values[column.key] = percent[index] if index < len(percent) else None
-        else:
-            values[column.key] = metrics.get(column.key)
-    return values
-
-
-def sort_key(
-    complete: bool, value: float | None, higher_is_better: bool, created_at: datetime, submission_id: int
-) -> tuple[Any, ...]:
-    """Ascending key: complete first; better value first; missing value last; earlier first."""
-    if value is None:
-        return (not complete, 1, 0.0, created_at, submission_id)
-    return (not complete, 0, -value if higher_is_better else value, created_at, submission_id)
 
 
 def leaderboard(
@@ -104,140 +40,97 @@ def leaderboard(
     setting: str | None = None,
     include_mine: bool = False,
     now: datetime | None = None,
+    limit: int | None = None,
+    offset: int = 0,
 ) -> dict[str, Any]:
-    """The ranked board of a track (module docstring): track facts, columns and entries."""
-    return _leaderboard(
-        db, track_name, viewer=viewer, setting=setting, include_mine=include_mine, now=now
-    ).board
-
-
-@dataclass(frozen=True)
-class _Board:
-    board: dict[str, Any]
-    # submission id -> (ground-truth version id, scorer version) of the results it is ranked on
-    versions: dict[int, tuple[int, str]]
-
-
-def _leaderboard(
-    db: Session,
-    track_name: str,
-    *,
-    viewer: User | None,
-    setting: str | None,
-    include_mine: bool,
-    now: datetime | None,
-) -> _Board:
+    """One page (`limit` entries from rank `offset + 1`; every entry when `limit` is None) of the
+    ranked board of a track (module docstring): track facts, columns, `total` and the entries."""
     now = now or utcnow()
     track = get_track(db, track_name)
-    spec = benchmarks.track_spec(track)
     kind = TrackKind(track.kind)
+    spec = benchmarks.track_spec(track)
     version = BenchmarkRepository(db).current_gt_version(track.benchmark_id)
-    rows = (
-        LeaderboardRepository(db).entries(
-            track.id,
-            version.id,
-            SCORER_VERSION,
-            now,
-            setting=setting,
-            include_private_of=viewer.id if (include_mine and viewer is not None) else None,
-        )
-        if version is not None
-        else []
+    query = BoardQuery(
+        track.id,
+        now,
+        setting=setting,
+        include_private_of=viewer.id if (include_mine and viewer is not None) else None,
     )
-    higher = RANK_METRICS[spec.rank_by]
-    ordered = sorted(
-        rows,
-        key=lambda r: sort_key(r[1].complete, r[1].rank_value, higher, r[0].created_at, r[0].id),
-    )
-    active = {s.value for s in ACTIVE_STATUSES}
-    entries = []
-    for rank, (submission, aggregate, gt_version, method, owner) in enumerate(ordered, start=1):
-        show_owner = not submission.anonymous or (
-            viewer is not None and (viewer.is_admin or viewer.id == owner.id)
-        )
-        entries.append(
-            {
-                "rank": rank,
-                "submission_id": submission.id,
-                "method_name": method.name,
-                "owner": owner.name if show_owner else None,
-                "setting": method.setting,
-                "runtime_s": method.runtime_s,
-                "hardware": method.hardware,
-                "metrics": column_values(kind, aggregate.metrics),
-                "rank_value": aggregate.rank_value,
-                "complete": aggregate.complete,
-                "sessions": aggregate.n_sessions,
-                "failed_sessions": aggregate.n_failed,
-                "published": submission.published,
-                "anonymous": submission.anonymous,
-                "is_baseline": submission.is_baseline,
-                "verified": submission.verified,
-                "created_at": submission.created_at,
-                "status": submission.status,
-                "gt_version": gt_version.number,
-                "scorer_version": aggregate.scorer_version,
-                "current_versions": version is not None
-                and aggregate.gt_version_id == version.id
-                and aggregate.scorer_version == SCORER_VERSION,
-                "rescoring": submission.status in active,
-            }
-        )
-    board = {
+    repo = LeaderboardRepository(db)
+    rows = repo.page(query, limit=limit, offset=offset)
+    total = _total(repo, query, len(rows), limit, offset)
+    current_id = version.id if version is not None else None
+    entries = [
+        _entry(row[0], row, rank, viewer, current_id) for rank, row in enumerate(rows, start=offset + 1)
+    ]
+    return {
         "track": track.name,
         "kind": kind.value,
         "title": track.title,
         "rank_by": spec.rank_by,
-        "higher_is_better": higher,
+        "higher_is_better": spec.higher_is_better,
         "gt_version": version.number if version is not None else None,
         "scorer_version": SCORER_VERSION,
-        "columns": [
-            {"key": c.key, "label": c.label, "unit": c.unit, "higher_is_better": c.higher_is_better}
-            for c in COLUMNS[kind]
-        ],
+        "columns": [_column_read(c) for c in COLUMNS[kind]],
+        "total": total,
+        "offset": offset,
+        "limit": limit,
         "entries": entries,
     }
-    versions = {r[0].id: (r[1].gt_version_id, r[1].scorer_version) for r in rows}
-    return _Board(board=board, versions=versions)
 
 
-def _get(metrics: dict[str, Any], *path: str) -> Any:
-    node: Any = metrics
-    for key in path:
-        if not isinstance(node, dict):
-            return None
-        node = node.get(key)
-    return node
+def _total(
+    repo: LeaderboardRepository, query: BoardQuery, n_rows: int, limit: int | None, offset: int
+) -> int:
+    """Entries on the whole board; counted only when this page does not already tell."""
+    if limit is None or (offset == 0 and n_rows < limit):
+        return offset + n_rows
+    return repo.count(query)
 
 
-SESSION_COLUMNS: dict[TrackKind, tuple[tuple[Column, tuple[str, ...]], ...]] = {
-    kind: cols
-    for kinds, cols in (
-        (
-            (TrackKind.ODOMETRY, TrackKind.MAPPING),
-            (
-                (Column("t_err_pct", "t_err", "%", False), ("drift", "t_err_pct")),
-                (Column("r_err_deg_per_m", "r_err", "deg/m", False), ("drift", "r_err_deg_per_m")),
-                (Column("ate_rmse_m", "ATE RMSE", "m", False), ("ate", "trans", "rmse")),
-                (Column("rte_m", "RTE (Δ)", "m", False), ("rpe", "trans", "rmse")),
-                (Column("rre_deg", "RRE (Δ)", "deg", False), ("rpe", "rot_deg", "rmse")),
-                (Column("coverage", "coverage", "", True), ("coverage",)),
-            ),
-        ),
-        (
-            (TrackKind.PLACE_RECOGNITION,),
-            (
-                (Column("n_tp_per_m", "N_tp / L", "1/m", True), ("n_tp_per_m",)),
-                (Column("n_tp_per_s", "N_tp / t_n", "1/s", True), ("n_tp_per_s",)),
-                (Column("s_prf", "s_PRF", "", False), ("s_prf",)),
-                (Column("n_p", "N_p", "", True), ("n_p",)),
-                (Column("n_fp", "N_fp", "", False), ("n_fp",)),
-            ),
-        ),
-    )
-    for kind in kinds
-}
-SESSION_RANK_BY = {TrackKind.ODOMETRY: "t_err_pct", TrackKind.MAPPING: "ate_rmse_m"}
+def _column_read(column: Column) -> dict[str, Any]:
+    return {
+        "key": column.key,
+        "label": column.label,
+        "unit": column.unit,
+        "higher_is_better": column.higher_is_better,
+    }
+
+
+def _entry(
+    entry: LeaderboardEntry, row: Any, rank: int, viewer: User | None, current_gt_version_id: int | None
+) -> dict[str, Any]:
+    """One board row as the API shows it; the owner's name is hidden on anonymous entries, except
+    from the owner and admins."""
+    show_owner = not row.anonymous or (viewer is not None and (viewer.is_admin or viewer.id == row.user_id))
+    return {
+        "rank": rank,
+        "submission_id": row.submission_id,
+        "method_name": row.method_name,
+        "owner": row.owner if show_owner else None,
+        "setting": row.setting,
+        "runtime_s": row.runtime_s,
+        "hardware": row.hardware,
+        "metrics": dict(entry.columns),
+        "rank_value": entry.rank_value,
+        "complete": not entry.incomplete,
+        "sessions": entry.n_sessions,
+        "failed_sessions": entry.n_failed,
+        "published": row.published,
+        "anonymous": row.anonymous,
+        "is_baseline": row.is_baseline,
+        "verified": row.verified,
+        "created_at": entry.created_at,
+        "status": row.status,
+        "gt_version": row.gt_number,
+        "scorer_version": entry.scorer_version,
+        "current_versions": entry.gt_version_id == current_gt_version_id
+        and entry.scorer_version == SCORER_VERSION,
+        "rescoring": row.status in ACTIVE_VALUES,
+    }
+
+
+ACTIVE_VALUES = frozenset(s.value for s in ACTIVE_STATUSES)
 
 
 def session_leaderboard(
@@ -247,50 +140,59 @@ def session_leaderboard(
     *,
     viewer: User | None = None,
     now: datetime | None = None,
+    limit: int | None = None,
+    offset: int = 0,
 ) -> dict[str, Any]:
-    """One session's ranking within a track: the entries of `leaderboard()` ordered by that session's
-    own metric (odometry: drift t_err; mapping: ATE RMSE; place recognition: N_tp/L), sessions the
-    scorer could not score last."""
-    from app.submissions.exceptions import TrackNotFound
-
-    ranked = _leaderboard(db, track_name, viewer=viewer, setting=None, include_mine=False, now=now)
-    board = ranked.board
+    """One session's ranking within a track: the published entries ordered by that session's own
+    metric (odometry: drift t_err; mapping: ATE RMSE; place recognition: N_tp/L), sessions the
+    scorer could not score last. Paginated like `leaderboard`."""
+    now = now or utcnow()
     track = get_track(db, track_name)
     kind = TrackKind(track.kind)
-    entries = BenchmarkRepository(db).track_entries(track.id)
-    session = next((e.session for e in entries if e.session.name == session_name), None)
+    spec = benchmarks.track_spec(track)
+    session = next(
+        (
+            e.session
+            for e in BenchmarkRepository(db).track_entries(track.id)
+            if e.session.name == session_name
+        ),
+        None,
+    )
     if session is None:
         raise TrackNotFound(f"track {track_name!r} does not score a session {session_name!r}")
-    results = LeaderboardRepository(db).session_results(ranked.versions, session.id)
+    version = BenchmarkRepository(db).current_gt_version(track.benchmark_id)
+    current_id = version.id if version is not None else None
+    query = BoardQuery(track.id, now)
+    repo = LeaderboardRepository(db)
+    rows = repo.session_page(query, session.id, limit=limit, offset=offset)
+    total = _total(repo, query, len(rows), limit, offset)
     columns = SESSION_COLUMNS[kind]
-    rank_key = SESSION_RANK_BY.get(kind, benchmarks.track_spec(track).rank_by)
+    rank_key = SESSION_RANK_BY.get(kind, spec.rank_by)
     higher = next(c.higher_is_better for c, _ in columns if c.key == rank_key)
-    rows = []
-    for entry in board["entries"]:
-        result = results.get(entry["submission_id"])
-        metrics = {c.key: _get(result.metrics, *path) if result else None for c, path in columns}
-        rows.append(
+    entries = []
+    for rank, row in enumerate(rows, start=offset + 1):
+        session_entry: LeaderboardSessionEntry = row[0]
+        entries.append(
             {
-                **entry,
-                "metrics": metrics,
-                "rank_value": metrics[rank_key],
-                "complete": bool(result and result.ok),
-                "error": result.error if result else "no result",
+                **_entry(row[1], row, rank, viewer, current_id),
+                "metrics": dict(session_entry.columns),
+                "rank_value": session_entry.rank_value,
+                "complete": not session_entry.incomplete,
+                "error": session_entry.error,
             }
         )
-    rows.sort(
-        key=lambda r: sort_key(r["complete"], r["rank_value"], higher, r["created_at"], r["submission_id"])
-    )
-    for rank, row in enumerate(rows, start=1):
-        row["rank"] = rank
     return {
-        **board,
+        "track": track.name,
+        "kind": kind.value,
+        "title": track.title,
+        "gt_version": version.number if version is not None else None,
+        "scorer_version": SCORER_VERSION,
         "session": session.name,
         "rank_by": rank_key,
         "higher_is_better": higher,
-        "columns": [
-            {"key": c.key, "label": c.label, "unit": c.unit, "higher_is_better": c.higher_is_better}
-            for c, _ in columns
-        ],
-        "entries": rows,
+        "columns": [_column_read(c) for c, _ in columns],
+        "total": total,
+        "offset": offset,
+        "limit": limit,
+        "entries": entries,
     }

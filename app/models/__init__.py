@@ -11,6 +11,7 @@ from app.models.benchmarks import (
     TrackSession,
 )
 from app.models.files import StoredFile
+from app.models.leaderboard import LeaderboardBasis, LeaderboardEntry, LeaderboardSessionEntry
 from app.models.submissions import (
     ACTIVE_STATUSES,
     AggregateResult,
@@ -31,6 +32,9 @@ __all__ = [
     "BenchmarkSession",
     "GroundTruthArray",
     "GroundTruthVersion",
+    "LeaderboardBasis",
+    "LeaderboardEntry",
+    "LeaderboardSessionEntry",
     "Method",
     "QuotaCounter",
     "RuleEvent",

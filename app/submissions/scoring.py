@@ -69,7 +69,7 @@ from app.scoring.placerec import (
 )
 from app.scoring.placerec_recall import select_query_frames
 from app.scoring.trajectory import NS_PER_S, IntArray, Trajectory
-from app.submissions import archive
+from app.submissions import archive, standings
 from app.submissions.repository import SubmissionRepository
 
 log = logging.getLogger(__name__)
@@ -494,6 +494,7 @@ def score_submission(
             submission.lease_expires_at = None
             repo.delete_results(submission.id, version.id, SCORER_VERSION)
             _event(db, submission, "rejected", message, now)
+            standings.refresh_submission(db, submission)
             return ScoreOutcome(
                 submission_id, submission.status, "rejected", message, gt_version=version.number
             )
@@ -543,6 +544,7 @@ def score_submission(
     submission.finished_at = utcnow()
     submission.lease_expires_at = None
     db.flush()
+    standings.refresh_submission(db, submission)
     return ScoreOutcome(
         submission_id,
         submission.status,

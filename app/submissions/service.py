@@ -33,7 +33,7 @@ from app.models import (
 )
 from app.scoring import SCORER_VERSION
 from app.scoring.formats import TrajectoryFormat
-from app.submissions import archive
+from app.submissions import archive, standings
 from app.submissions.archive import archive_limits
 from app.submissions.exceptions import (
     InvalidArchive,
@@ -378,6 +378,7 @@ def request_rescore(
     version = bench_repo.current_gt_version(benchmark.id)
     if version is None:
         raise NoBenchmark("the benchmark has no ground truth loaded")
+    standings.ensure_current(db)
     tracks = [get_track(db, track)] if track else list(bench_repo.tracks(benchmark.id))
     repo = SubmissionRepository(db)
     queued: list[int] = []

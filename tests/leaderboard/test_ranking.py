@@ -11,7 +11,8 @@ from sqlalchemy import update
 from sqlalchemy.orm import Session
 
 from app.benchmarks.naming import session_to_filename
-from app.leaderboard.service import leaderboard, sort_key
+from app.benchmarks.columns import sort_key
+from app.leaderboard.service import leaderboard
 from app.models import Submission
 from app.scoring import SCORER_VERSION
 from app.submissions.scoring import score_submission
