@@ -19,6 +19,7 @@ from typing import Any
 
 import anyio.to_thread
 from fastapi import APIRouter, FastAPI, Request
+from fastapi.concurrency import run_in_threadpool
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import ValidationError
@@ -205,6 +206,19 @@ def health_router() -> APIRouter:
 MIN_SPARE_THREADS = 8
 
 
+def refresh_stale_boards(database: Database) -> None:
+    """Rebuild the leaderboards whose read model was built for other versions (a new scorer)."""
+    from app.submissions.standings import ensure_current
+
+    try:
+        with database.session() as db:
+            rebuilt = ensure_current(db)
+        if rebuilt:
+            log.info("rebuilt the leaderboards of %s for the current versions", ", ".join(rebuilt))
+    except Exception as exc:  # an unmigrated or unreachable database: health and requests report it
+        log.warning("could not check the leaderboards' read model at start-up: %s", exc)
+
+
 def ensure_thread_capacity(db_slots: int) -> None:
     """Give the worker-thread pool room for every database slot plus requests that need none."""
     limiter = anyio.to_thread.current_default_thread_limiter()
@@ -227,6 +241,7 @@ def create_app(
     @asynccontextmanager
     async def lifespan(_: FastAPI) -> AsyncIterator[None]:
         ensure_thread_capacity(settings.db_pool_size)
+        await run_in_threadpool(refresh_stale_boards, database)
         yield
         database.dispose()
         queue.close()

@@ -52,6 +52,10 @@ class LeaderboardRead(BaseModel):
     gt_version: int | None
     scorer_version: str
     columns: list[ColumnRead]
+    # The page: `entries` are ranks offset+1 ... offset+len(entries) of `total` visible entries.
+    total: int
+    offset: int = 0
+    limit: int | None = None
     entries: list[LeaderboardEntry]
 
 

@@ -10,8 +10,8 @@ import pytest
 from sqlalchemy import update
 from sqlalchemy.orm import Session
 
-from app.benchmarks.naming import session_to_filename
 from app.benchmarks.columns import sort_key
+from app.benchmarks.naming import session_to_filename
 from app.leaderboard.service import leaderboard
 from app.models import Submission
 from app.scoring import SCORER_VERSION

@@ -1,0 +1,124 @@
+"""The leaderboard's read API: pages, ETags, caching headers, a streamed CSV, and a bounded wait
+(503 + Retry-After) instead of a frozen service when every database slot is taken."""
+
+from __future__ import annotations
+
+import asyncio
+import csv
+import io
+from pathlib import Path
+from typing import Any
+
+import pytest
+from sqlalchemy.orm import Session
+
+from app.leaderboard import endpoints
+from tests.leaderboard.fabricate import fabricate_entries
+from tests.service_helpers import load_tiny, make_user, token_for
+
+
+@pytest.fixture
+def board(db: Session, tmp_path: Path) -> list[int]:
+    load_tiny(db, tmp_path / "bench")
+    return fabricate_entries(db, "odometry", 130)
+
+
+def test_the_json_board_is_paginated_with_a_default_of_100(client: Any, board: list[int]) -> None:
+    first = client.get("/api/v1/leaderboards/odometry").json()
+    assert (first["total"], first["offset"], first["limit"], len(first["entries"])) == (130, 0, 100, 100)
+    second = client.get("/api/v1/leaderboards/odometry", params={"offset": 100}).json()
+    assert [e["rank"] for e in second["entries"]] == list(range(101, 131))
+    ids = [e["submission_id"] for e in first["entries"] + second["entries"]]
+    assert sorted(ids) == sorted(board)
+    for bad in ({"limit": 0}, {"limit": 1001}, {"offset": -1}):
+        response = client.get("/api/v1/leaderboards/odometry", params=bad)
+        assert response.status_code == 422, bad
+        assert response.json()["error"] == "invalid_request"
+
+
+def test_etag_answers_304_and_changes_with_the_board(client: Any, board: list[int], db: Session) -> None:
+    response = client.get("/api/v1/leaderboards/odometry", params={"limit": 5})
+    etag = response.headers["etag"]
+    assert response.headers["cache-control"] == "public, max-age=10"
+    assert "Authorization" in response.headers["vary"]
+    again = client.get("/api/v1/leaderboards/odometry", params={"limit": 5}, headers={"If-None-Match": etag})
+    assert again.status_code == 304
+    assert again.content == b""
+    assert again.headers["etag"] == etag
+    other_page = client.get(
+        "/api/v1/leaderboards/odometry", params={"limit": 6}, headers={"If-None-Match": etag}
+    )
+    assert other_page.status_code == 200
+    from sqlalchemy import update
+
+    from app.models import Submission
+
+    top = response.json()["entries"][0]["submission_id"]
+    db.execute(update(Submission).where(Submission.id == top).values(hidden=True))
+    db.commit()
+    changed = client.get(
+        "/api/v1/leaderboards/odometry", params={"limit": 5}, headers={"If-None-Match": etag}
+    )
+    assert changed.status_code == 200
+    assert changed.headers["etag"] != etag
+
+
+def test_a_reader_with_a_token_gets_a_private_response(client: Any, board: list[int], db: Session) -> None:
+    headers = token_for(db, make_user(db, "reader"))
+    response = client.get("/api/v1/leaderboards/odometry", headers=headers)
+    assert response.status_code == 200
+    assert response.headers["cache-control"] == "private, no-cache"
+
+
+def test_session_boards_are_paginated_too(client: Any, board: list[int]) -> None:
+    from tests.service_helpers import TEST_SESSIONS
+
+    page = client.get(f"/api/v1/leaderboards/odometry/sessions/{TEST_SESSIONS[0]}", params={"limit": 7})
+    assert page.status_code == 200
+    body = page.json()
+    assert (body["total"], len(body["entries"])) == (130, 7)
+    assert "etag" in page.headers
+
+
+def test_csv_is_streamed_page_by_page_and_holds_every_entry(
+    client: Any, board: list[int], monkeypatch: Any
+) -> None:
+    monkeypatch.setattr(endpoints, "CSV_PAGE", 17)
+    response = client.get("/api/v1/leaderboards/odometry/export.csv")
+    assert response.status_code == 200
+    assert response.headers["content-type"].startswith("text/csv")
+    rows = list(csv.reader(io.StringIO(response.text)))
+    assert rows[0][:6] == ["rank", "submission_id", "method", "owner", "setting", "complete"]
+    assert [int(r[0]) for r in rows[1:]] == list(range(1, 131))
+    assert sorted(int(r[1]) for r in rows[1:]) == sorted(board)
+    json_ids = [
+        e["submission_id"]
+        for offset in (0, 100)
+        for e in client.get("/api/v1/leaderboards/odometry", params={"offset": offset}).json()["entries"]
+    ]
+    assert [int(r[1]) for r in rows[1:]] == json_ids
+
+
+def test_requests_wait_a_bounded_time_for_a_database_slot_then_get_503(
+    api_settings: Any, broker: Any, db: Session, tmp_path: Path
+) -> None:
+    from fastapi.testclient import TestClient
+
+    from app.main import create_app
+
+    load_tiny(db, tmp_path / "bench")
+    settings = api_settings.model_copy(update={"db_pool_size": 2, "db_wait_s": 0.3})
+    app = create_app(settings)
+    with TestClient(app, raise_server_exceptions=False) as client:
+        assert client.get("/api/v1/leaderboards/odometry").status_code == 200
+        slots: asyncio.Semaphore = app.state.db_slots
+        # Take every slot from inside the app's event loop, as two long requests would.
+        client.portal.call(slots.acquire)
+        client.portal.call(slots.acquire)
+        busy = client.get("/api/v1/leaderboards/odometry")
+        assert busy.status_code == 503
+        assert busy.json()["error"] == "busy"
+        assert int(busy.headers["retry-after"]) >= 1
+        slots.release()
+        assert client.get("/api/v1/leaderboards/odometry").status_code == 200
+        slots.release()
