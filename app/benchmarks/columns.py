@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
-from app.benchmarks.schema import TrackKind
+from app.benchmarks.spec import TrackKind
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ from sqlalchemy.orm import Session
 from app.benchmarks import service as benchmarks
 from app.benchmarks.columns import COLUMNS, SESSION_COLUMNS, SESSION_RANK_BY, Column
 from app.benchmarks.repository import BenchmarkRepository
-from app.benchmarks.schema import TrackKind
+from app.benchmarks.spec import TrackKind
 from app.leaderboard.repository import BoardQuery, LeaderboardRepository
 from app.models import ACTIVE_STATUSES, User, utcnow
 from app.models.leaderboard import LeaderboardEntry, LeaderboardSessionEntry

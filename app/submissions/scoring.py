@@ -41,7 +41,7 @@ from sqlalchemy.orm import Session
 
 from app.benchmarks import service as benchmarks
 from app.benchmarks.repository import BenchmarkRepository
-from app.benchmarks.schema import TrackKind
+from app.benchmarks.spec import TrackKind
 from app.core import storage
 from app.core.db import lock_for_write
 from app.core.settings import Settings, get_settings
@@ -60,6 +60,7 @@ from app.scoring import SCORER_VERSION
 from app.scoring.errors import AssociationError, InvalidTrajectoryFile, ScoringError
 from app.scoring.evaluation import TrajectoryEvaluation, evaluate_trajectory, pool_evaluations
 from app.scoring.formats import TrajectoryFormat, parse_trajectory
+from app.scoring.json_safe import json_safe as _json_safe
 from app.scoring.placerec import (
     PlaceRecMode,
     PlaceRecResult,
@@ -68,7 +69,8 @@ from app.scoring.placerec import (
     pool_place_recognition,
 )
 from app.scoring.placerec_recall import select_query_frames
-from app.scoring.trajectory import NS_PER_S, IntArray, Trajectory
+from app.scoring.trajectory import NS_PER_S, Trajectory
+from app.scoring.types import IntArray
 from app.submissions import archive, standings
 from app.submissions.repository import SubmissionRepository
 
@@ -554,18 +556,3 @@ def score_submission(
         sessions=len(parsed),
         failed_sessions=len(failures),
     )
-
-
-def _json_safe(value: Any) -> Any:
-    """Plain JSON values: non-finite floats become null, numpy scalars/arrays become Python values."""
-    if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _json_safe(value.tolist())
-    if isinstance(value, np.generic):
-        return _json_safe(value.item())
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    return value

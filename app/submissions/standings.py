@@ -23,7 +23,7 @@ from sqlalchemy.orm import Session
 from app.benchmarks import service as benchmarks
 from app.benchmarks.columns import SESSION_COLUMNS, SESSION_RANK_BY, column_values, metric_at
 from app.benchmarks.repository import BenchmarkRepository
-from app.benchmarks.schema import TrackKind
+from app.benchmarks.spec import TrackKind
 from app.models import AggregateResult, SessionResult, Submission, Track
 from app.models.leaderboard import LeaderboardBasis, LeaderboardEntry, LeaderboardSessionEntry
 from app.scoring import SCORER_VERSION

@@ -26,7 +26,6 @@ from datetime import UTC, timedelta
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
 from app.benchmarks.baselines import (
     PLACE_RECOGNIZER,
@@ -62,7 +61,7 @@ from app.benchmarks.generate.odometry import (
     wheel_odometry_camera_poses,
 )
 from app.benchmarks.generate.presets import BenchmarkPlan, SessionPlan, plan_benchmark
-from app.benchmarks.schema import (
+from app.benchmarks.spec import (
     BENCHMARK_FILE,
     CALIBRATION_FILE,
     DEFAULT_ALIGNMENT,
@@ -79,9 +78,7 @@ from app.benchmarks.schema import (
 from app.scoring.formats import format_timestamps, format_trajectory
 from app.scoring.geometry import se3_inverse
 from app.scoring.trajectory import Trajectory
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
+from app.scoring.types import FloatArray, IntArray
 
 GENERATOR_VERSION = "2"  # 2: smooth, progress-indexed lidar ground-truth errors; no rocking at rest
 IMAGE_RATE_HZ = 10.0
