@@ -26,7 +26,7 @@ This module never imports `worker/`: it starts processes by command line.
 
 from app.embedded.baselines import Baseline, BaselinePublisher, find_baselines
 from app.embedded.config import DEFAULT_DATA_DIR, EmbeddedConfig, child_environment, secret_key
-from app.embedded.first_start import State, first_start
+from app.embedded.first_start import State, first_start, mark_restored
 from app.embedded.serve import prune_processed, serve
 from app.embedded.supervisor import Child, Supervisor, run_step
 
@@ -41,6 +41,7 @@ __all__ = [
     "child_environment",
     "find_baselines",
     "first_start",
+    "mark_restored",
     "prune_processed",
     "run_step",
     "secret_key",

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from app.core.multiproc import fresh_metrics_dir
+
 DEFAULT_DATA_DIR = Path("drivebench-data")
 ADMIN_NAME = "admin"
 ADMIN_EMAIL = "admin@localhost"
@@ -77,6 +79,8 @@ def child_environment(config: EmbeddedConfig, base: Mapping[str, str] | None = N
             "BROKER_URL": config.broker_url,
             "SECRET_KEY": secret_key(config.data_dir),
             "PYTHONUNBUFFERED": "1",
+            # One metrics folder for all children: the API's /-/metrics shows the workers' too.
+            "PROMETHEUS_MULTIPROC_DIR": str(fresh_metrics_dir(config.data_dir / "metrics")),
         }
     )
     env.setdefault("ENVIRONMENT", "development")

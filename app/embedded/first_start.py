@@ -67,3 +67,11 @@ def first_start(
         state.mark("admin_created")
         credentials = {"user": ADMIN_NAME, "password": password, "token": token}
     return credentials
+
+
+def mark_restored(data_dir: Path) -> None:
+    """After `drivebench db restore --data-dir`: the first-start steps are in the restored database
+    (benchmark, admin, baselines), so `serve` on this folder must not do them again."""
+    state = State(data_dir / "state.json")
+    for step in ("benchmark_generated", "benchmark_loaded", "admin_created", "baselines_submitted"):
+        state.mark(step)

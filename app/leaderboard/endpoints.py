@@ -16,7 +16,6 @@ from app.core.deps import SessionDep, db_slot_context, get_database
 from app.core.http import cached_json
 from app.leaderboard import service
 from app.leaderboard.schemas import LeaderboardRead, SessionLeaderboardRead
-from app.models import User
 
 router = APIRouter(tags=["leaderboards"])
 
@@ -100,13 +99,12 @@ def export_leaderboard_csv(
     head = service.leaderboard(db, track, viewer=user, setting=setting, limit=1)
     keys = [c["key"] for c in head["columns"]]
     database = get_database(request)
-    viewer_id = user.id if user is not None else None
 
     def page(offset: int) -> list[dict[str, Any]]:
+        # `user` is detached from the request's closed session; only its loaded id and role are read.
         with database.session() as page_db:
-            viewer = page_db.get(User, viewer_id) if viewer_id is not None else None
             entries: list[dict[str, Any]] = service.leaderboard(
-                page_db, track, viewer=viewer, setting=setting, limit=CSV_PAGE, offset=offset
+                page_db, track, viewer=user, setting=setting, limit=CSV_PAGE, offset=offset
             )["entries"]
             return entries
 

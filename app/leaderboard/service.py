@@ -1,8 +1,12 @@
 """Ranking (DESIGN §5): complete entries before incomplete ones, then by the track's ranking metric
 in its direction (entries without a value last), ties to the earlier submission (then lower id).
 
-Columns are the flat aggregate metrics written by `app.submissions.scoring`; each says whether
-lower or higher is better.
+Columns, their labels, units and directions, and the per-session ranking metric come from the
+metric registry (`app.benchmarks.metrics`), which also says where scoring stores each value.
+
+Reads are precomputed (DESIGN §2): the ranked rows are kept by `app.submissions.standings` in the
+transaction that writes results, so a board is one indexed, paginated query (`limit` entries from
+rank `offset + 1`, with the `total`), whatever the number of entries.
 
 Versions (DESIGN §6: re-scoring keeps history, pages show where a number comes from): each entry is
 ranked on its results for the benchmark's current ground-truth version and the running scorer
@@ -21,15 +25,30 @@ from typing import Any
 from sqlalchemy.orm import Session
 
 from app.benchmarks import service as benchmarks
-from app.benchmarks.columns import COLUMNS, SESSION_COLUMNS, SESSION_RANK_BY, Column
+from app.benchmarks.exceptions import TrackNotFound
+from app.benchmarks.kinds import TrackKind
+from app.benchmarks.metrics import COLUMNS, METRICS, SESSION_COLUMNS, TRACKS, Column
 from app.benchmarks.repository import BenchmarkRepository
-from app.benchmarks.spec import TrackKind
 from app.leaderboard.repository import BoardQuery, LeaderboardRepository
 from app.models import ACTIVE_STATUSES, User, utcnow
 from app.models.leaderboard import LeaderboardEntry, LeaderboardSessionEntry
 from app.scoring import SCORER_VERSION
-from app.submissions.exceptions import TrackNotFound
-from app.submissions.service import get_track
+
+ACTIVE_VALUES = frozenset(s.value for s in ACTIVE_STATUSES)
+
+
+def column_reads(columns: tuple[Column, ...]) -> list[dict[str, Any]]:
+    """The API's description of a board's columns (`ColumnRead`)."""
+    return [
+        {
+            "key": c.key,
+            "label": c.label,
+            "unit": c.unit,
+            "higher_is_better": c.higher_is_better,
+            "better": c.better.value,
+        }
+        for c in columns
+    ]
 
 
 def leaderboard(
@@ -46,7 +65,7 @@ def leaderboard(
     """One page (`limit` entries from rank `offset + 1`; every entry when `limit` is None) of the
     ranked board of a track (module docstring): track facts, columns, `total` and the entries."""
     now = now or utcnow()
-    track = get_track(db, track_name)
+    track = benchmarks.get_track(db, track_name)
     kind = TrackKind(track.kind)
     spec = benchmarks.track_spec(track)
     version = BenchmarkRepository(db).current_gt_version(track.benchmark_id)
@@ -58,7 +77,6 @@ def leaderboard(
     )
     repo = LeaderboardRepository(db)
     rows = repo.page(query, limit=limit, offset=offset)
-    total = _total(repo, query, len(rows), limit, offset)
     current_id = version.id if version is not None else None
     entries = [
         _entry(row[0], row, rank, viewer, current_id) for rank, row in enumerate(rows, start=offset + 1)
@@ -71,8 +89,8 @@ def leaderboard(
         "higher_is_better": spec.higher_is_better,
         "gt_version": version.number if version is not None else None,
         "scorer_version": SCORER_VERSION,
-        "columns": [_column_read(c) for c in COLUMNS[kind]],
-        "total": total,
+        "columns": column_reads(COLUMNS[kind]),
+        "total": _total(repo, query, len(rows), limit, offset),
         "offset": offset,
         "limit": limit,
         "entries": entries,
@@ -86,15 +104,6 @@ def _total(
     if limit is None or (offset == 0 and n_rows < limit):
         return offset + n_rows
     return repo.count(query)
-
-
-def _column_read(column: Column) -> dict[str, Any]:
-    return {
-        "key": column.key,
-        "label": column.label,
-        "unit": column.unit,
-        "higher_is_better": column.higher_is_better,
-    }
 
 
 def _entry(
@@ -130,9 +139,6 @@ def _entry(
     }
 
 
-ACTIVE_VALUES = frozenset(s.value for s in ACTIVE_STATUSES)
-
-
 def session_leaderboard(
     db: Session,
     track_name: str,
@@ -147,17 +153,11 @@ def session_leaderboard(
     metric (odometry: drift t_err; mapping: ATE RMSE; place recognition: N_tp/L), sessions the
     scorer could not score last. Paginated like `leaderboard`."""
     now = now or utcnow()
-    track = get_track(db, track_name)
+    track = benchmarks.get_track(db, track_name)
     kind = TrackKind(track.kind)
     spec = benchmarks.track_spec(track)
-    session = next(
-        (
-            e.session
-            for e in BenchmarkRepository(db).track_entries(track.id)
-            if e.session.name == session_name
-        ),
-        None,
-    )
+    scored = BenchmarkRepository(db).track_entries(track.id)
+    session = next((e.session for e in scored if e.session.name == session_name), None)
     if session is None:
         raise TrackNotFound(f"track {track_name!r} does not score a session {session_name!r}")
     version = BenchmarkRepository(db).current_gt_version(track.benchmark_id)
@@ -165,10 +165,7 @@ def session_leaderboard(
     query = BoardQuery(track.id, now)
     repo = LeaderboardRepository(db)
     rows = repo.session_page(query, session.id, limit=limit, offset=offset)
-    total = _total(repo, query, len(rows), limit, offset)
-    columns = SESSION_COLUMNS[kind]
-    rank_key = SESSION_RANK_BY.get(kind, spec.rank_by)
-    higher = next(c.higher_is_better for c, _ in columns if c.key == rank_key)
+    rank_key = TRACKS[kind].session_rank_key(spec.rank_by)
     entries = []
     for rank, row in enumerate(rows, start=offset + 1):
         session_entry: LeaderboardSessionEntry = row[0]
@@ -189,9 +186,9 @@ def session_leaderboard(
         "scorer_version": SCORER_VERSION,
         "session": session.name,
         "rank_by": rank_key,
-        "higher_is_better": higher,
-        "columns": [_column_read(c) for c, _ in columns],
-        "total": total,
+        "higher_is_better": METRICS[rank_key].higher_is_better,
+        "columns": column_reads(SESSION_COLUMNS[kind]),
+        "total": _total(repo, query, len(rows), limit, offset),
         "offset": offset,
         "limit": limit,
         "entries": entries,

@@ -22,6 +22,7 @@ from app.models.submissions import (
     Submission,
     SubmissionStatus,
 )
+from app.models.workers import WorkerHeartbeat
 
 __all__ = [
     "ACTIVE_STATUSES",
@@ -46,5 +47,6 @@ __all__ = [
     "TrackSession",
     "UTCDateTime",
     "User",
+    "WorkerHeartbeat",
     "utcnow",
 ]

@@ -17,16 +17,17 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy import and_, case, delete, func, insert, select
+from sqlalchemy import and_, delete, insert, select
 from sqlalchemy.orm import Session
 
 from app.benchmarks import service as benchmarks
-from app.benchmarks.columns import SESSION_COLUMNS, SESSION_RANK_BY, column_values, metric_at
+from app.benchmarks.kinds import TrackKind
+from app.benchmarks.metrics import COLUMNS, METRICS, SESSION_COLUMNS, TRACKS
 from app.benchmarks.repository import BenchmarkRepository
-from app.benchmarks.spec import TrackKind
 from app.models import AggregateResult, SessionResult, Submission, Track
 from app.models.leaderboard import LeaderboardBasis, LeaderboardEntry, LeaderboardSessionEntry
 from app.scoring import SCORER_VERSION
+from app.submissions.repository import shown_aggregates
 
 # Rows per IN (...) list: far below SQLite's bound-parameter limit.
 CHUNK = 500
@@ -63,20 +64,10 @@ def _chosen(
     current = and_(
         AggregateResult.gt_version_id == gt_version_id, AggregateResult.scorer_version == SCORER_VERSION
     )
-    chosen = (
-        select(
-            AggregateResult.submission_id.label("submission_id"),
-            func.coalesce(func.max(case((current, AggregateResult.id))), func.max(AggregateResult.id)).label(
-                "aggregate_id"
-            ),
-        )
-        .join(Submission, Submission.id == AggregateResult.submission_id)
-        .where(Submission.track_id == track.id)
-        .group_by(AggregateResult.submission_id)
-    )
+    where = [Submission.track_id == track.id]
     if submission_ids is not None:
-        chosen = chosen.where(AggregateResult.submission_id.in_(list(submission_ids)))
-    sub = chosen.subquery()
+        where.append(Submission.id.in_(list(submission_ids)))
+    sub = shown_aggregates(current, *where)
     rows = db.execute(
         select(AggregateResult, Submission.created_at)
         .join(sub, sub.c.aggregate_id == AggregateResult.id)
@@ -130,14 +121,14 @@ def _write(db: Session, track: Track, chosen: list[tuple[AggregateResult, Any]])
                 "created_at": created_at,
                 "n_sessions": aggregate.n_sessions,
                 "n_failed": aggregate.n_failed,
-                "columns": column_values(kind, aggregate.metrics),
+                "columns": {c.key: c.value(aggregate.metrics) for c in COLUMNS[kind]},
             }
         )
     db.execute(insert(LeaderboardEntry), entries)
 
     columns = SESSION_COLUMNS[kind]
-    rank_key = SESSION_RANK_BY.get(kind, spec.rank_by)
-    session_higher = next(c.higher_is_better for c, _ in columns if c.key == rank_key)
+    rank_key = TRACKS[kind].session_rank_key(spec.rank_by)
+    session_higher = METRICS[rank_key].higher_is_better
     session_ids = [e.session_id for e in BenchmarkRepository(db).track_entries(track.id)]
     results = _session_results(db, chosen)
     rows = []
@@ -145,7 +136,7 @@ def _write(db: Session, track: Track, chosen: list[tuple[AggregateResult, Any]])
         per_session = results.get(aggregate.submission_id, {})
         for session_id in session_ids:
             result = per_session.get(session_id)
-            values = {c.key: metric_at(result.metrics, path) if result else None for c, path in columns}
+            values = {c.key: c.value(result.metrics if result is not None else None) for c in columns}
             value = values[rank_key]
             order = ordering(value, session_higher)
             rows.append(

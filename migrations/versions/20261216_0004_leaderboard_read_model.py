@@ -3,8 +3,8 @@
 The rows are derived data: `drivebench serve`, the API at start-up and `dataset load` build them from
 the stored results (`app.submissions.standings.ensure_current`), so upgrading fills them.
 
-Revision ID: 0010
-Revises: 0002
+Revision ID: 0004_read_model
+Revises: 0003_heartbeats
 Create Date: 2026-12-16 15:51:26.253319
 """
 
@@ -13,8 +13,8 @@ from collections.abc import Sequence
 import sqlalchemy as sa
 from alembic import op
 
-revision: str = "0010"
-down_revision: str | None = "0002"
+revision: str = "0004_read_model"
+down_revision: str | None = "0003_heartbeats"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
