@@ -16,7 +16,9 @@ import uuid
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
+import anyio.to_thread
 from fastapi import FastAPI, Request
+from fastapi.concurrency import run_in_threadpool
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import ValidationError
@@ -25,6 +27,7 @@ from sqlalchemy.exc import TimeoutError as PoolTimeout
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app.core.db import Database, is_database_busy
+from app.core.deps import request_slots
 from app.core.errors import HTTPError, UserError
 from app.core.http_guards import RequestGuards, SecurityHeaders
 from app.core.logs import configure_logging
@@ -137,6 +140,28 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(Exception, internal_error)
 
 
+MIN_SPARE_THREADS = 8
+
+
+def refresh_stale_boards(database: Database) -> None:
+    """Rebuild the leaderboards whose read model was built for other versions (a new scorer)."""
+    from app.submissions.standings import ensure_current
+
+    try:
+        with database.session() as db:
+            rebuilt = ensure_current(db)
+        if rebuilt:
+            log.info("rebuilt the leaderboards of %s for the current versions", ", ".join(rebuilt))
+    except Exception as exc:  # an unmigrated or unreachable database: health and requests report it
+        log.warning("could not check the leaderboards' read model at start-up: %s", exc)
+
+
+def ensure_thread_capacity(db_slots: int) -> None:
+    """Give the worker-thread pool room for every database slot plus requests that need none."""
+    limiter = anyio.to_thread.current_default_thread_limiter()
+    limiter.total_tokens = max(limiter.total_tokens, db_slots + MIN_SPARE_THREADS)
+
+
 def create_app(
     settings: Settings | None = None, *, database: Database | None = None, queue: TaskQueue | None = None
 ) -> FastAPI:
@@ -149,6 +174,8 @@ def create_app(
 
     @asynccontextmanager
     async def lifespan(_: FastAPI) -> AsyncIterator[None]:
+        ensure_thread_capacity(settings.db_pool_size)
+        await run_in_threadpool(refresh_stale_boards, database)
         yield
         database.dispose()
         queue.close()
@@ -165,6 +192,7 @@ def create_app(
     app.state.settings = settings
     app.state.database = database
     app.state.queue = queue
+    app.state.db_slots = request_slots(settings.db_pool_size)
 
     from app.accounts.endpoints import router as accounts
     from app.benchmarks.endpoints import router as benchmark

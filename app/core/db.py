@@ -32,13 +32,24 @@ DEFAULT_BUSY_TIMEOUT_S = 30.0
 _SQLITE_BEGIN_OPTION = "drivebench_sqlite_begin"
 
 
+DEFAULT_POOL_SIZE = 8
+DEFAULT_POOL_TIMEOUT_S = 15.0
+
+
 def create_db_engine(
-    url: str, *, echo: bool = False, pool_size: int = 10, busy_timeout_s: float = DEFAULT_BUSY_TIMEOUT_S
+    url: str,
+    *,
+    echo: bool = False,
+    pool_size: int = DEFAULT_POOL_SIZE,
+    pool_timeout_s: float = DEFAULT_POOL_TIMEOUT_S,
+    busy_timeout_s: float = DEFAULT_BUSY_TIMEOUT_S,
 ) -> Engine:
     """An engine for `url`: `sqlite:///path` or `postgresql://...` (always driven by psycopg 3).
 
-    `busy_timeout_s`: how long a SQLite connection waits for the write lock (unused on PostgreSQL,
-    whose row locks wait for their holder's short transaction)."""
+    Both backends get a fixed pool of `pool_size` connections and no overflow: the API admits as
+    many requests to the database at once (`app.core.deps.db_slot`), so a request never waits for
+    a connection inside a thread. `busy_timeout_s`: how long a SQLite connection waits for the
+    write lock (unused on PostgreSQL, whose row locks wait for their holder's short transaction)."""
     parsed = make_url(url)
     if parsed.drivername in ("postgresql", "postgres"):
         parsed = parsed.set(drivername="postgresql+psycopg")
@@ -48,14 +59,26 @@ def create_db_engine(
             from pathlib import Path
 
             Path(database).parent.mkdir(parents=True, exist_ok=True)
+        in_memory = not database or database == ":memory:" or "mode=memory" in database
+        pool_args: dict[str, Any] = (
+            {} if in_memory else {"pool_size": pool_size, "max_overflow": 0, "pool_timeout": pool_timeout_s}
+        )
         engine = create_engine(
             parsed,
             echo=echo,
             connect_args={"check_same_thread": False, "timeout": busy_timeout_s},
+            **pool_args,
         )
         _configure_sqlite(engine, busy_timeout_ms=max(1, round(busy_timeout_s * 1000)))
         return engine
-    return create_engine(parsed, echo=echo, pool_pre_ping=True, pool_size=pool_size, max_overflow=pool_size)
+    return create_engine(
+        parsed,
+        echo=echo,
+        pool_pre_ping=True,
+        pool_size=pool_size,
+        max_overflow=0,
+        pool_timeout=pool_timeout_s,
+    )
 
 
 def _configure_sqlite(engine: Engine, *, busy_timeout_ms: int) -> None:
@@ -141,11 +164,19 @@ class Database:
     """
 
     def __init__(
-        self, url: str, *, echo: bool = False, busy_timeout_s: float = DEFAULT_BUSY_TIMEOUT_S
+        self,
+        url: str,
+        *,
+        echo: bool = False,
+        busy_timeout_s: float = DEFAULT_BUSY_TIMEOUT_S,
+        pool_size: int = DEFAULT_POOL_SIZE,
+        pool_timeout_s: float = DEFAULT_POOL_TIMEOUT_S,
     ) -> None:
         self.url = url
         self.echo = echo
         self.busy_timeout_s = busy_timeout_s
+        self.pool_size = pool_size
+        self.pool_timeout_s = pool_timeout_s
         self._engine: Engine | None = None
         self._factory: sessionmaker[Session] | None = None
         self._lock = threading.Lock()
@@ -154,7 +185,13 @@ class Database:
     def engine(self) -> Engine:
         with self._lock:
             if self._engine is None:
-                self._engine = create_db_engine(self.url, echo=self.echo, busy_timeout_s=self.busy_timeout_s)
+                self._engine = create_db_engine(
+                    self.url,
+                    echo=self.echo,
+                    busy_timeout_s=self.busy_timeout_s,
+                    pool_size=self.pool_size,
+                    pool_timeout_s=self.pool_timeout_s,
+                )
                 self._factory = create_session_factory(self._engine)
             return self._engine
 
@@ -167,7 +204,11 @@ class Database:
     @classmethod
     def from_settings(cls, settings: Settings) -> Database:
         return cls(
-            settings.database_url, echo=settings.sql_echo, busy_timeout_s=settings.database_busy_timeout_s
+            settings.database_url,
+            echo=settings.sql_echo,
+            busy_timeout_s=settings.database_busy_timeout_s,
+            pool_size=settings.db_pool_size,
+            pool_timeout_s=settings.db_wait_s,
         )
 
     @contextmanager

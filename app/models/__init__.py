@@ -11,6 +11,7 @@ from app.models.benchmarks import (
     TrackSession,
 )
 from app.models.files import StoredFile
+from app.models.leaderboard import LeaderboardBasis, LeaderboardEntry, LeaderboardSessionEntry
 from app.models.submissions import (
     ACTIVE_STATUSES,
     QUOTA_STATUSES,
@@ -41,6 +42,9 @@ __all__ = [
     "BenchmarkSession",
     "GroundTruthArray",
     "GroundTruthVersion",
+    "LeaderboardBasis",
+    "LeaderboardEntry",
+    "LeaderboardSessionEntry",
     "LoginThrottle",
     "Method",
     "QuotaCounter",

@@ -68,7 +68,7 @@ from app.scoring.placerec import (
 from app.scoring.placerec_recall import select_query_frames
 from app.scoring.trajectory import NS_PER_S, Trajectory
 from app.scoring.types import IntArray
-from app.submissions import archive, lifecycle
+from app.submissions import archive, lifecycle, standings
 from app.submissions.lifecycle import ScoreOutcome
 from app.submissions.repository import SubmissionRepository
 
@@ -571,6 +571,7 @@ def write_scores(db: Session, inputs: ScoringInputs, computed: ComputedScores) -
     if computed.rejected is not None:
         if computed.drop_previous:
             repo.delete_results(submission_id, inputs.gt_version_id, SCORER_VERSION)
+            standings.refresh_submission(db, submission)  # ranked on its older results, if any
         lifecycle.reject(db, submission, computed.rejected, utcnow())
         return ScoreOutcome(
             submission_id, submission.status, "rejected", computed.rejected, gt_version=inputs.gt_version
@@ -608,6 +609,8 @@ def write_scores(db: Session, inputs: ScoringInputs, computed: ComputedScores) -
         else None
     )
     lifecycle.mark_scored(db, submission, note, utcnow())
+    # The leaderboard's read model, in the transaction that writes the results (DESIGN §2).
+    standings.refresh_submission(db, submission)
     return ScoreOutcome(
         submission_id,
         submission.status,

@@ -113,16 +113,23 @@ def test_the_cli_table_shows_the_registry_columns_first() -> None:
 
 def _metric_key_literals(path: Path, keys: set[str], root: Path = ROOT) -> list[str]:
     tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
-    # Names of the stored error-series arrays (`storage.store_arrays({...})`) are not metrics,
-    # although one of them is spelt like the rotation-ATE metric.
-    array_names = {
-        id(key)
+    # Names of the stored error-series arrays (`storage.store_arrays({...})`, or the dict a
+    # `*series*` function builds for it) are not metrics, although one of them is spelt like the
+    # rotation-ATE metric.
+    array_dicts = [
+        arg
         for call in ast.walk(tree)
         if isinstance(call, ast.Call) and getattr(call.func, "attr", None) == "store_arrays"
         for arg in call.args
         if isinstance(arg, ast.Dict)
-        for key in arg.keys
-    }
+    ] + [
+        node.value
+        for function in ast.walk(tree)
+        if isinstance(function, ast.FunctionDef) and "series" in function.name
+        for node in ast.walk(function)
+        if isinstance(node, ast.Return) and isinstance(node.value, ast.Dict)
+    ]
+    array_names = {id(key) for array_dict in array_dicts for key in array_dict.keys}
     return [
         f"{path.relative_to(root).as_posix()}:{node.lineno}: {node.value!r}"
         for node in ast.walk(tree)

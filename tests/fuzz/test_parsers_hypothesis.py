@@ -21,12 +21,12 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
-from app.benchmarks.spec import BenchmarkSpec, CalibrationSpec, parse_yaml_model
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from app.benchmarks.errors import InvalidBenchmarkFile
 from app.benchmarks.naming import filename_to_session, session_to_filename
+from app.benchmarks.spec import BenchmarkSpec, CalibrationSpec, parse_yaml_model
 from app.scoring.errors import InvalidTrajectoryFile
 from app.scoring.formats import format_trajectory, parse_timestamps, parse_trajectory
 from app.scoring.trajectory import Trajectory

@@ -11,10 +11,11 @@ from sqlalchemy import update
 from sqlalchemy.orm import Session
 
 from app.benchmarks.naming import session_to_filename
-from app.leaderboard.service import leaderboard, sort_key
+from app.leaderboard.service import leaderboard
 from app.models import Submission
 from app.scoring import SCORER_VERSION
 from app.submissions.scoring import score_submission
+from app.submissions.standings import ordering
 from tests.service_helpers import (
     TEST_SESSIONS,
     estimate_text,
@@ -38,6 +39,15 @@ def _scored(db: Session, user: object, content: bytes, method: str, track: str =
     sub.published = True
     db.commit()
     return int(sub.id)
+
+
+def sort_key(
+    complete: bool, value: float | None, higher_is_better: bool, created_at: datetime, submission_id: int
+) -> tuple[object, ...]:
+    """The read model's row order (`ix_leaderboard_entries_order`): incomplete, missing, sort_value,
+    created_at, submission_id, all ascending."""
+    order = ordering(value, higher_is_better)
+    return (not complete, order.missing, order.sort_value, created_at, submission_id)
 
 
 def test_sort_key_orders_complete_then_value_then_missing_then_time() -> None:
