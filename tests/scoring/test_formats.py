@@ -11,17 +11,21 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from app.scoring import formats
 from app.scoring.errors import InvalidTrajectoryFile
 from app.scoring.formats import (
+    exact,
     format_timestamps,
     format_trajectory,
     parse_timestamps,
     parse_trajectory,
     read_timestamps,
     read_trajectory,
+    reference,
+    validation,
     write_trajectory,
 )
+from app.scoring.formats import fast as fast_reader
+from app.scoring.formats import layout as layouts
 from tests.scoring.trajgen import estimate_of, ground_truth
 
 IDENTITY_TUM = "0 0 0 1"
@@ -281,14 +285,13 @@ def test_write_then_read_is_exact(fmt: str, tmp_path: Path) -> None:
 def test_fast_and_line_by_line_paths_agree(fmt: str, header: str) -> None:
     traj = estimate_of(ground_truth(200, seed=7), seed=8)
     text = header + format_trajectory(traj, fmt).replace("\n", "  # note\n", 3)
-    layout = formats._LAYOUTS[formats.TrajectoryFormat(fmt)]
-    fast = formats._fast_table(text.encode(), layout)
-    slow = formats._slow_table(text, layout)
+    layout = layouts._LAYOUTS[layouts.TrajectoryFormat(fmt)]
+    fast = fast_reader._fast_table(text.encode(), layout)
+    slow = reference._slow_table(text, layout)
     assert fast.t_ns is not None and fast.time_tokens is None  # converted on the vectorised path
     assert slow.time_tokens is not None
     assert (
-        fast.t_ns.tolist()
-        == formats._decimal_tokens_to_int(slow.time_tokens, layout.time_digits or 0).tolist()
+        fast.t_ns.tolist() == exact._decimal_tokens_to_int(slow.time_tokens, layout.time_digits or 0).tolist()
     )
     assert fast.lines.tolist() == slow.lines.tolist()
     np.testing.assert_array_equal(fast.values[:, 1:], slow.values[:, 1:])
@@ -312,10 +315,10 @@ def test_mixed_timestamp_widths_are_grouped() -> None:
 
 
 def test_fast_path_hands_over_on_unusual_input() -> None:
-    layout = formats._LAYOUTS[formats.TrajectoryFormat.TUM]
+    layout = layouts._LAYOUTS[layouts.TrajectoryFormat.TUM]
     for text in (" 1 0 0 0 0 0 0 1\n", "1 nan 0 0 0 0 0 1\n", "1 0 0 0 0 0 0 1\n2 0 0 0 0 0 1\n", "1,0\n"):
-        with pytest.raises(formats._FastPathMiss):
-            formats._fast_table(text.encode(), layout)
+        with pytest.raises(fast_reader._FastPathMiss):
+            fast_reader._fast_table(text.encode(), layout)
     # leading whitespace is still read, by the line parser
     assert parse_trajectory(" 1 0 0 0 0 0 0 1\n").t_ns.tolist() == [1_000_000_000]
 
@@ -327,7 +330,7 @@ def token_matrix(tokens: list[str]) -> np.ndarray:
 
 def test_exact_time_ints_vectorised_equals_decimal() -> None:
     tokens = ["0", "1.5", "1403636579.763555527", "12.", "999999999.000000001", "7.1"]
-    got = formats._exact_time_ints(token_matrix(tokens), 9)
+    got = fast_reader._exact_time_ints(token_matrix(tokens), 9)
     assert got is not None
     assert got.tolist() == [
         0,
@@ -338,7 +341,7 @@ def test_exact_time_ints_vectorised_equals_decimal() -> None:
         7_100_000_000,
     ]
     for unusual in (["-1.5"], ["1e3"], ["1.0000000001"], [".5"], ["1.2.3"]):
-        assert formats._exact_time_ints(token_matrix(unusual), 9) is None
+        assert fast_reader._exact_time_ints(token_matrix(unusual), 9) is None
 
 
 def test_fast_path_declines_mixed_column_counts_that_sum_right() -> None:
@@ -404,11 +407,11 @@ def test_parsers_raise_only_invalid_trajectory_file_on_text(text: str) -> None:
 
 
 def test_strip_comments_keeps_newlines_for_few_and_many_comments() -> None:
-    assert formats._strip_comments(b"a#b\nc") == b"a\nc"
-    assert formats._strip_comments(b"#x") == b""
-    assert formats._strip_comments(b"1 2 # x\n3 # y") == b"1 2 \n3 "
+    assert fast_reader._strip_comments(b"a#b\nc") == b"a\nc"
+    assert fast_reader._strip_comments(b"#x") == b""
+    assert fast_reader._strip_comments(b"1 2 # x\n3 # y") == b"1 2 \n3 "
     many = b"\n".join([b"1 #c"] * 100)  # beyond the spliced count: the regex path
-    assert formats._strip_comments(many) == b"\n".join([b"1 "] * 100)
+    assert fast_reader._strip_comments(many) == b"\n".join([b"1 "] * 100)
 
 
 # --- property: the vectorised path and the line parser agree on every input ---------------------
@@ -454,13 +457,13 @@ def trajectory_texts(draw: st.DrawFn, fmt: str = "tum") -> str:
 
 
 def parse_line_by_line(text: str, fmt: str = "tum") -> object:
-    layout = formats._LAYOUTS[formats.TrajectoryFormat(fmt)]
+    layout = layouts._LAYOUTS[layouts.TrajectoryFormat(fmt)]
     table = None
     try:
-        table = formats._slow_table(text, layout)
-        traj = formats._build(table, layout, None)
-    except formats._Problem as problem:
-        return ("error", problem.problem, formats._line_of(problem, table))
+        table = reference._slow_table(text, layout)
+        traj = validation._build(table, layout, None)
+    except layouts._Problem as problem:
+        return ("error", problem.problem, validation._line_of(problem, table))
     return (traj.t_ns.tolist(), traj.positions.tolist(), traj.quat_xyzw.tolist())
 
 
@@ -512,9 +515,9 @@ def test_kitti_fast_path_and_line_parser_agree(
             lines.append("")
     text = "\n".join(lines)
     times = np.arange(1, 100, dtype=np.int64)
-    layout = formats._LAYOUTS[formats.TrajectoryFormat.KITTI]
-    fast = formats._build(formats._fast_table(text.encode(), layout), layout, times)
-    slow = formats._build(formats._slow_table(text, layout), layout, times)
+    layout = layouts._LAYOUTS[layouts.TrajectoryFormat.KITTI]
+    fast = validation._build(fast_reader._fast_table(text.encode(), layout), layout, times)
+    slow = validation._build(reference._slow_table(text, layout), layout, times)
     assert fast.t_ns.tolist() == slow.t_ns.tolist()
     np.testing.assert_array_equal(fast.positions, slow.positions)
     np.testing.assert_array_equal(fast.quat_xyzw, slow.quat_xyzw)

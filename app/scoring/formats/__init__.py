@@ -1,0 +1,49 @@
+"""Trajectory file formats: read and validate at the boundary, write exactly (DESIGN.md §4.1).
+
+Formats (one pose per line; blank lines and `#` comments ignored):
+
+- `tum`   `t x y z qx qy qz qw`, t in decimal seconds, any whitespace.
+- `kitti` 12 numbers, the row-major 3x4 `[R | t]` of `T_WC`; row i is image i of the session, so
+          the timestamps come from a times file or the session's image timestamps (`times_ns`).
+- `euroc` CSV `timestamp_ns, px, py, pz, qw, qx, qy, qz[, ...]` (extra columns, as in EuRoC's
+          ground truth with velocities and biases, are ignored); a first header line is allowed.
+- `drive` `t_us x y z qw qx qy qz`, t in decimal microseconds (DRIVE's internal files).
+
+Timestamps become int64 nanoseconds straight from the decimal text (split at the point, never through
+a float). Every problem raises `InvalidTrajectoryFile` naming the file, the 1-based line and what is
+wrong. Parsing is vectorised on the file's bytes: one `np.fromstring` pass converts every number
+(newlines turned into NaN markers, so the number of columns of every line is checked exactly), and
+the time column's bytes are gathered at the line starts and converted to integers digit column by
+digit column. Only when that fast path meets something unusual (leading whitespace, NaN text, a bad
+line) does the line-by-line parser take over; it accepts the same files and produces the precise
+error messages.
+"""
+
+from __future__ import annotations
+
+from app.scoring.formats.layout import (
+    MAX_MEDIAN_STEP_S,
+    MAX_SECONDS,
+    QUAT_NORM_TOLERANCE,
+    ROTATION_ORTHONORMAL_TOLERANCE,
+    TrajectoryFormat,
+    as_format,
+)
+from app.scoring.formats.readers import parse_timestamps, parse_trajectory, read_timestamps, read_trajectory
+from app.scoring.formats.writers import format_timestamps, format_trajectory, write_trajectory
+
+__all__ = [
+    "MAX_MEDIAN_STEP_S",
+    "MAX_SECONDS",
+    "QUAT_NORM_TOLERANCE",
+    "ROTATION_ORTHONORMAL_TOLERANCE",
+    "TrajectoryFormat",
+    "as_format",
+    "format_timestamps",
+    "format_trajectory",
+    "parse_timestamps",
+    "parse_trajectory",
+    "read_timestamps",
+    "read_trajectory",
+    "write_trajectory",
+]
