@@ -4,6 +4,7 @@ file and line, the vectorised path agreeing with the line-by-line path, and roun
 from __future__ import annotations
 
 import contextlib
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +14,8 @@ from hypothesis import strategies as st
 
 from app.scoring.errors import InvalidTrajectoryFile
 from app.scoring.formats import (
-    exact,
+    DuplicateStamps,
+    TrajectoryFormat,
     format_timestamps,
     format_trajectory,
     parse_timestamps,
@@ -26,6 +28,7 @@ from app.scoring.formats import (
 )
 from app.scoring.formats import fast as fast_reader
 from app.scoring.formats import layout as layouts
+from app.scoring.trajectory import Trajectory
 from tests.scoring.trajgen import estimate_of, ground_truth
 
 IDENTITY_TUM = "0 0 0 1"
@@ -281,20 +284,21 @@ def test_write_then_read_is_exact(fmt: str, tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("fmt", ["tum", "euroc", "drive"])
-@pytest.mark.parametrize("header", ["# comment\n", "", "\n\n# a\n# b\n"])
-def test_fast_and_line_by_line_paths_agree(fmt: str, header: str) -> None:
+@pytest.mark.parametrize("header", ["# comment\n", "", "\n\n# a\n# b\n", "timestamp,x,y\n"])
+def test_fast_and_reference_readers_agree(fmt: str, header: str) -> None:
+    if header.startswith("timestamp") and fmt != "euroc":
+        return  # a header without `#` is EuRoC's only
     traj = estimate_of(ground_truth(200, seed=7), seed=8)
     text = header + format_trajectory(traj, fmt).replace("\n", "  # note\n", 3)
     layout = layouts._LAYOUTS[layouts.TrajectoryFormat(fmt)]
-    fast = fast_reader._fast_table(text.encode(), layout)
-    slow = reference._slow_table(text, layout)
-    assert fast.t_ns is not None and fast.time_tokens is None  # converted on the vectorised path
-    assert slow.time_tokens is not None
-    assert (
-        fast.t_ns.tolist() == exact._decimal_tokens_to_int(slow.time_tokens, layout.time_digits or 0).tolist()
-    )
-    assert fast.lines.tolist() == slow.lines.tolist()
-    np.testing.assert_array_equal(fast.values[:, 1:], slow.values[:, 1:])
+    table = fast_reader._fast_table(text.encode(), layout)
+    assert table.t_ns is not None and table.time_tokens is None  # converted on the vectorised path
+    fast = fast_reader.parse_fast(text.encode(), layouts.TrajectoryFormat(fmt))
+    slow = reference.parse_reference(text, layouts.TrajectoryFormat(fmt))
+    assert fast is not None
+    assert fast.t_ns.tolist() == slow.t_ns.tolist()
+    np.testing.assert_array_equal(fast.positions, slow.positions)
+    np.testing.assert_array_equal(fast.quat_xyzw, slow.quat_xyzw)
 
 
 def test_first_tokens_near_the_end_of_a_short_buffer() -> None:
@@ -316,9 +320,13 @@ def test_mixed_timestamp_widths_are_grouped() -> None:
 
 def test_fast_path_hands_over_on_unusual_input() -> None:
     layout = layouts._LAYOUTS[layouts.TrajectoryFormat.TUM]
-    for text in (" 1 0 0 0 0 0 0 1\n", "1 nan 0 0 0 0 0 1\n", "1 0 0 0 0 0 0 1\n2 0 0 0 0 0 1\n", "1,0\n"):
+    unusual = (" 1 0 0 0 0 0 0 1\n", "1 0 0 0 0 0 0 1\n2 0 0 0 0 0 1\n", "1,0\n", "1 0 0 0 0 0 0 1\r2\n")
+    for text in (*unusual, "1 0 0 0 0 0 0 1 # é\n"):
         with pytest.raises(fast_reader._FastPathMiss):
             fast_reader._fast_table(text.encode(), layout)
+    # a NaN is read, then refused by validation: the reference reader names the line
+    assert fast_reader.parse_fast(b"1 nan 0 0 0 0 0 1\n", layouts.TrajectoryFormat.TUM) is None
+    assert error_of("1 nan 0 0 0 0 0 1\n").line == 1
     # leading whitespace is still read, by the line parser
     assert parse_trajectory(" 1 0 0 0 0 0 0 1\n").t_ns.tolist() == [1_000_000_000]
 
@@ -404,14 +412,6 @@ def test_parsers_raise_only_invalid_trajectory_file_on_bytes(data: bytes, fmt: s
 def test_parsers_raise_only_invalid_trajectory_file_on_text(text: str) -> None:
     with contextlib.suppress(InvalidTrajectoryFile):
         parse_trajectory(text)
-
-
-def test_strip_comments_keeps_newlines_for_few_and_many_comments() -> None:
-    assert fast_reader._strip_comments(b"a#b\nc") == b"a\nc"
-    assert fast_reader._strip_comments(b"#x") == b""
-    assert fast_reader._strip_comments(b"1 2 # x\n3 # y") == b"1 2 \n3 "
-    many = b"\n".join([b"1 #c"] * 100)  # beyond the spliced count: the regex path
-    assert fast_reader._strip_comments(many) == b"\n".join([b"1 "] * 100)
 
 
 # --- property: the vectorised path and the line parser agree on every input ---------------------
@@ -535,3 +535,74 @@ def test_a_file_without_poses_is_an_error_unless_empty_is_allowed(fmt: str, text
 def test_allow_empty_still_rejects_a_bad_line() -> None:
     with pytest.raises(InvalidTrajectoryFile, match=r"loc.txt:2: expected 8 columns, found 2"):
         parse_trajectory("# header\n1 2\n", "tum", source="loc.txt", allow_empty=True)
+
+
+# --- the fast reader against the reference reader, on generated and malformed files -------------
+
+
+EDITS = ["", *(token for token in TOKENS.elements if token != "\x00")]
+
+
+@st.composite
+def malformed(draw: st.DrawFn, fmt: str) -> str:
+    """A generated file, then a few edits: a token of TOKENS inserted, a span deleted or replaced
+    (no NUL byte: `parse_trajectory` refuses those before either reader runs)."""
+    text = draw(trajectory_texts(fmt))
+    for _ in range(draw(st.integers(0, 3))):
+        at = draw(st.integers(0, len(text)))
+        cut = draw(st.integers(0, 3))
+        text = text[:at] + draw(st.sampled_from(EDITS)) + text[at + cut :]
+    return text
+
+
+def outcome(read: Callable[[], Trajectory]) -> object:
+    try:
+        traj = read()
+    except InvalidTrajectoryFile as err:
+        return ("error", err.problem, err.line)
+    return (traj.t_ns.tolist(), traj.positions.tolist(), traj.quat_xyzw.tolist())
+
+
+@settings(max_examples=400, deadline=None)
+@given(
+    st.sampled_from(["tum", "euroc", "drive"]).flatmap(lambda f: st.tuples(st.just(f), malformed(f))),
+    st.sampled_from(list(DuplicateStamps)),
+)
+def test_fast_reader_agrees_with_the_reference_reader(
+    case: tuple[str, str], duplicates: DuplicateStamps
+) -> None:
+    """Whenever the fast reader returns a trajectory it is exactly the reference reader's, and
+    `parse_trajectory` (fast, else reference) always gives the reference reader's result or error."""
+    fmt, text = case
+    f = TrajectoryFormat(fmt)
+    expected = outcome(lambda: reference.parse_reference(text, f, source="f", duplicates=duplicates))
+    fast = fast_reader.parse_fast(text.encode("utf-8", "surrogatepass"), f, duplicates=duplicates)
+    if fast is not None:
+        assert (fast.t_ns.tolist(), fast.positions.tolist(), fast.quat_xyzw.tolist()) == expected
+    assert outcome(lambda: parse_trajectory(text, fmt, source="f", duplicates=duplicates)) == expected
+
+
+def test_the_fast_reader_reads_the_generated_files() -> None:
+    """The agreement above is not vacuous: well-formed files do take the fast path."""
+    traj = estimate_of(ground_truth(50, seed=3), seed=4)
+    for fmt in ("tum", "euroc", "drive"):
+        assert (
+            fast_reader.parse_fast(format_trajectory(traj, fmt).encode(), TrajectoryFormat(fmt)) is not None
+        )
+
+
+@pytest.mark.parametrize("duplicates", ["keep-first", "keep-last"])
+def test_repeated_stamps_are_kept_once_on_request(duplicates: str) -> None:
+    text = tum(
+        f"1 0 0 0 {IDENTITY_TUM}",
+        f"2 1 0 0 {IDENTITY_TUM}",
+        f"2 2 0 0 {IDENTITY_TUM}",
+        f"3 3 0 0 {IDENTITY_TUM}",
+    )
+    assert "duplicate timestamp" in error_of(text).problem and error_of(text).line == 3
+    traj = parse_trajectory(text, duplicates=duplicates)
+    assert traj.t_ns.tolist() == [1_000_000_000, 2_000_000_000, 3_000_000_000]
+    assert traj.positions[:, 0].tolist() == [0.0, 1.0 if duplicates == "keep-first" else 2.0, 3.0]
+    # decreasing stamps stay an error
+    err = error_of(tum(f"2 0 0 0 {IDENTITY_TUM}", f"1 0 0 0 {IDENTITY_TUM}"), duplicates=duplicates)
+    assert "decreasing" in err.problem and err.line == 2

@@ -26,6 +26,7 @@ from app.scoring.formats.layout import (
     MAX_SECONDS,
     QUAT_NORM_TOLERANCE,
     ROTATION_ORTHONORMAL_TOLERANCE,
+    DuplicateStamps,
     TrajectoryFormat,
     as_format,
 )
@@ -37,6 +38,7 @@ __all__ = [
     "MAX_SECONDS",
     "QUAT_NORM_TOLERANCE",
     "ROTATION_ORTHONORMAL_TOLERANCE",
+    "DuplicateStamps",
     "TrajectoryFormat",
     "as_format",
     "format_timestamps",

@@ -2,127 +2,133 @@
 
 from __future__ import annotations
 
-import re
+import io
 import warnings
 
 import numpy as np
 from numpy.typing import NDArray
 
-from app.scoring.formats.layout import _Layout, _Table
-from app.scoring.trajectory import IntArray
+from app.scoring.formats.exact import _is_float
+from app.scoring.formats.layout import _LAYOUTS, DuplicateStamps, TrajectoryFormat, _Layout, _Problem, _Table
+from app.scoring.formats.validation import _build
+from app.scoring.trajectory import IntArray, Trajectory
 
 
 class _FastPathMiss(Exception):
     """The vectorised parser met input it does not handle; the line parser takes over."""
 
 
-_MAX_SPLICED_COMMENTS = 64
-_EUROC_HEADER = re.compile(rb"\A(\s*)(?![nN][aA][nN]|[iI][nN][fF])[A-Za-z_][^\n]*")
+def parse_fast(
+    data: bytes,
+    fmt: TrajectoryFormat,
+    *,
+    times_ns: IntArray | None = None,
+    duplicates: DuplicateStamps = DuplicateStamps.ERROR,
+) -> Trajectory | None:
+    """The trajectory in `data` (BOM and NUL already handled by the caller), or None when this
+    reader declines the file or finds it invalid: the reference reader then reads it and, for an
+    invalid file, names the line. When it returns a trajectory, it is the reference reader's."""
+    layout = _LAYOUTS[fmt]
+    try:
+        return _build(_fast_table(data, layout), layout, times_ns, duplicates)
+    except (_FastPathMiss, _Problem):
+        return None
 
 
-def _strip_comments(data: bytes) -> bytes:
-    """Drop `#` to end of line (keeping the newline, so line numbers stay); one pass over the
-    buffer for the usual few comments (a header), a regex for many."""
-    pieces: list[bytes] = []
+def _without_header(body: bytes) -> bytes:
+    """EuRoC's first content line may be a header (`timestamp,px,...` without `#`): blank it out
+    (keeping its newline), as the reference reader skips it."""
     pos = 0
     while True:
-        hash_at = data.find(b"#", pos)
-        if hash_at < 0:
-            break
-        if len(pieces) >= _MAX_SPLICED_COMMENTS:
-            return re.sub(rb"#[^\n]*", b"", data)
-        pieces.append(data[pos:hash_at])
-        end = data.find(b"\n", hash_at)
+        end = body.find(b"\n", pos)
+        line = body[pos : end if end >= 0 else len(body)]
+        tokens = line.split(b"#", 1)[0].replace(b",", b" ").split()
+        if tokens:
+            first = tokens[0].decode("ascii")
+            if first[:1].isalpha() and not _is_float(first):
+                return body[:pos] + (body[end:] if end >= 0 else b"")
+            return body
         if end < 0:
-            pos = len(data)
-            break
-        pos = end
-    if not pieces:
-        return data
-    pieces.append(data[pos:])
-    return b"".join(pieces)
+            return body
+        pos = end + 1
 
 
 def _fast_table(data: bytes, layout: _Layout) -> _Table:
-    """Vectorised parse of well-formed files; `_FastPathMiss` for anything else.
+    """Parse a well-formed ASCII file with numpy's C reader (`np.loadtxt`); `_FastPathMiss` for
+    anything else, which the reference reader then reads (and locates the problem in).
 
-    Every newline is turned into a NaN marker (" nan\n") before one `np.fromstring` pass, so the
-    markers give the number of tokens on every file line; files that contain NaN or inf text are
-    left to the line parser. The time column's bytes are gathered at the line starts
-    (`_first_tokens`) and converted to integers exactly (`_exact_time_ints`).
+    The numbers come from `np.loadtxt` (comments, blank lines and the column count handled in C);
+    the time column's bytes are gathered at the line starts (`_first_tokens`) and converted to
+    integers exactly (`_exact_time_ints`). The table carries no line numbers: a file that fails
+    validation is read again by the reference reader, which names the line.
     """
-    body = _strip_comments(data)
-    if layout.comma:
-        body = body.replace(b",", b" ")
-        header = _EUROC_HEADER.match(body)
-        if header is not None:
-            body = header.group(1) + body[header.end() :]
-    if any(letter in body for letter in (b"n", b"N", b"i", b"I")):
-        raise _FastPathMiss
-    marked = body.replace(b"\n", b" nan\n") + b" nan"
+    if not data.isascii() or (b"\r" in data and data.count(b"\r") != data.count(b"\r\n")):
+        raise _FastPathMiss  # non-ASCII text (the reference reader checks UTF-8), lone CR
+    body = _without_header(data) if layout.comma else data
     with warnings.catch_warnings():
-        warnings.simplefilter("error")
+        warnings.simplefilter("error")  # "input contained no data" is a warning
         try:
-            flat = np.fromstring(marked, dtype=np.float64, sep=" ")
-        except (ValueError, DeprecationWarning):
+            values = np.loadtxt(
+                io.BytesIO(body),
+                dtype=np.float64,
+                comments="#",
+                delimiter="," if layout.comma else None,
+                ndmin=2,
+                encoding="ascii",
+            )
+        except (ValueError, UserWarning):
             raise _FastPathMiss from None
-    del marked
-    is_marker = np.isnan(flat)
-    markers = np.flatnonzero(is_marker)
-    counts = np.diff(markers, prepend=-1) - 1  # tokens on file line k + 1
-    content = np.flatnonzero(counts)
-    if content.size == 0:
+    rows, columns = values.shape
+    if rows == 0 or columns < layout.min_columns or (layout.exact_columns and columns != layout.min_columns):
         raise _FastPathMiss
-    columns = layout.min_columns if layout.exact_columns else int(counts[content[0]])
-    if columns < layout.min_columns or np.any(counts[content] != columns):
-        raise _FastPathMiss  # the line parser names the line and the problem
-    if int(content[-1]) == content.size - 1:
-        # no blank line before the last row: rows are `columns` numbers and a marker each, so a
-        # strided view of the numbers needs no copy
-        values = flat[: content.size * (columns + 1)].reshape(content.size, columns + 1)[:, :columns]
-    else:
-        values = flat[~is_marker].reshape(content.size, columns)
-    lines = content + 1
     if layout.time_digits is None:
-        return _Table(None, values, lines)
-    tokens = _first_tokens(body, content)
+        return _Table(None, values, None)
+    tokens = _first_tokens(body, rows, comma=layout.comma)
     if tokens is None:
         raise _FastPathMiss  # a line starts with whitespace, or a time token is very long
     t_ns = _exact_time_ints(tokens, layout.time_digits)
     if t_ns is None:
         texts = [token.decode("ascii") for token in tokens.view(f"S{tokens.shape[1]}").ravel().tolist()]
-        return _Table(texts, values, lines)
-    return _Table(None, values, lines, t_ns)
+        return _Table(texts, values, None)
+    return _Table(None, values, None, t_ns)
 
 
 _TOKEN_WINDOW = 32
+_SPACE, _HASH, _COMMA, _NEWLINE = 32, 35, 44, 10
 
 
-def _first_tokens(body: bytes, content: IntArray) -> NDArray[np.uint8] | None:
-    """(R, W) bytes of the first token of each content line (0-based line numbers `content`),
-    NUL-padded; None when a content line starts with whitespace or a token exceeds W bytes.
+def _first_tokens(body: bytes, rows: int, *, comma: bool) -> NDArray[np.uint8] | None:
+    """(rows, W) bytes of the first token of each content line, NUL-padded; None when a line
+    starts with whitespace, the content lines are not `rows`, or a token exceeds W bytes.
 
-    Line starts come from the newline positions, the W bytes after each from a sliding-window view
-    of the buffer (one gather of R rows, no per-line Python)."""
+    Content lines are those not starting with a newline or `#`. Line starts come from the newline
+    positions, the W bytes after each from a sliding-window view of the buffer (one gather of
+    `rows` rows, no per-line Python)."""
     arr = np.frombuffer(body, dtype=np.uint8)
-    newlines = np.flatnonzero(arr == 10)
+    newlines = np.flatnonzero(arr == _NEWLINE)
     line_starts = np.concatenate(([0], newlines + 1))
-    starts = line_starts[content]
+    line_starts = line_starts[line_starts < arr.size]
+    first = arr[line_starts]
+    if bool(np.any((first <= _SPACE) & (first != _NEWLINE))):
+        return None  # leading whitespace or a whitespace-only line: the reference reader decides
+    starts = line_starts[(first != _NEWLINE) & (first != _HASH)]
+    if starts.size != rows:
+        return None
     W = _TOKEN_WINDOW
-    rows = np.empty((starts.size, W), dtype=np.uint8)
+    block = np.empty((starts.size, W), dtype=np.uint8)
     n_inside = int(np.searchsorted(starts, arr.size - W, side="right"))  # starts are increasing
     if n_inside:
-        rows[:n_inside] = np.lib.stride_tricks.sliding_window_view(arr, W)[starts[:n_inside]]
+        block[:n_inside] = np.lib.stride_tricks.sliding_window_view(arr, W)[starts[:n_inside]]
     for k in range(n_inside, starts.size):  # the last few lines of the file
-        rows[k] = np.frombuffer(body[starts[k] : starts[k] + W].ljust(W, b" "), dtype=np.uint8)
-    is_space = rows <= 32
-    if bool(is_space[:, 0].any()):
-        return None
-    ends = np.argmax(is_space, axis=1)
-    if not bool(is_space[np.arange(starts.size), ends].all()):
+        block[k] = np.frombuffer(body[starts[k] : starts[k] + W].ljust(W, b" "), dtype=np.uint8)
+    is_end = (block <= _SPACE) | (block == _HASH)
+    if comma:
+        is_end |= block == _COMMA
+    ends = np.argmax(is_end, axis=1)
+    if not bool(is_end[np.arange(starts.size), ends].all()):
         return None  # no separator within W bytes
-    np.multiply(rows, np.arange(W) < ends[:, None], out=rows)  # NUL after each token
-    return rows
+    np.multiply(block, np.arange(W) < ends[:, None], out=block)  # NUL after each token
+    return block
 
 
 def _exact_time_ints(M: NDArray[np.uint8], digits: int) -> IntArray | None:

@@ -28,6 +28,14 @@ class TrajectoryFormat(StrEnum):
     DRIVE = "drive"
 
 
+class DuplicateStamps(StrEnum):
+    """What a reader does with repeated timestamps: refuse (the server's rule) or keep one pose."""
+
+    ERROR = "error"
+    KEEP_FIRST = "keep-first"
+    KEEP_LAST = "keep-last"
+
+
 @dataclass(frozen=True)
 class _Layout:
     name: str
@@ -68,7 +76,7 @@ class _Table:
 
     time_tokens: list[str] | None
     values: FloatArray
-    lines: IntArray  # 1-based file line of each row
+    lines: IntArray | None  # 1-based file line of each row; None from the fast reader
     t_ns: IntArray | None = None  # exact times when the fast path already converted them
 
 

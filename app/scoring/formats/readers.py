@@ -8,18 +8,15 @@ import numpy as np
 
 from app.scoring.errors import InvalidTrajectoryFile
 from app.scoring.formats.exact import _decimal_tokens_to_int
-from app.scoring.formats.fast import _fast_table, _FastPathMiss
+from app.scoring.formats.fast import parse_fast
 from app.scoring.formats.layout import (
-    _LAYOUTS,
     MAX_SECONDS,
+    DuplicateStamps,
     TrajectoryFormat,
-    _NoPoses,
     _Problem,
-    _Table,
     as_format,
 )
-from app.scoring.formats.reference import _slow_table
-from app.scoring.formats.validation import _build, _line_of
+from app.scoring.formats.reference import parse_reference
 from app.scoring.trajectory import IntArray, Trajectory
 
 
@@ -47,16 +44,22 @@ def parse_trajectory(
     source: str = "<input>",
     times_ns: IntArray | None = None,
     allow_empty: bool = False,
+    duplicates: DuplicateStamps | str = DuplicateStamps.ERROR,
 ) -> Trajectory:
     """Parse and validate trajectory text of format `fmt`.
 
     `times_ns` (int64 ns, one per image) is required for KITTI (row i gets `times_ns[i]`) and
     ignored otherwise. A file with no pose (only blank lines and comments) is an error unless
     `allow_empty`, which returns a 0-pose trajectory: a place recognizer that localized no frame
-    gives such a file, and it is a valid answer (N_p = 0). Raises
-    `InvalidTrajectoryFile(source, problem, line)` for any bad input.
+    gives such a file, and it is a valid answer (N_p = 0). Repeated timestamps are an error unless
+    `duplicates` is keep-first or keep-last (local evaluation of files such as TUM fr2_desk).
+    Raises `InvalidTrajectoryFile(source, problem, line)` for any bad input.
+
+    The fast reader reads well-formed files; anything it declines or finds invalid is read again
+    by the reference reader, which defines the result and names the line of a problem.
     """
-    layout = _LAYOUTS[as_format(fmt)]
+    f = as_format(fmt)
+    policy = DuplicateStamps(duplicates)
     data: bytes | None
     text = _without_bom(text)
     if isinstance(text, str):
@@ -72,21 +75,18 @@ def parse_trajectory(
     if isinstance(text, str) and "\x00" in text:
         line = text.count("\n", 0, text.index("\x00")) + 1
         raise InvalidTrajectoryFile(source, "binary data (NUL byte), not a text trajectory file", line)
-    table: _Table | None = None
-    try:
-        try:
-            if data is None:
-                raise _FastPathMiss
-            table = _fast_table(data, layout)
-        except _FastPathMiss:
-            table = _slow_table(text if isinstance(text, str) else _decode(text, source), layout)
-        return _build(table, layout, times_ns)
-    except _NoPoses as problem:
-        if allow_empty:
-            return Trajectory.empty()
-        raise InvalidTrajectoryFile(source, problem.problem) from None
-    except _Problem as problem:
-        raise InvalidTrajectoryFile(source, problem.problem, _line_of(problem, table)) from None
+    if data is not None:
+        traj = parse_fast(data, f, times_ns=times_ns, duplicates=policy)
+        if traj is not None:
+            return traj
+    return parse_reference(
+        text if isinstance(text, str) else _decode(text, source),
+        f,
+        source=source,
+        times_ns=times_ns,
+        allow_empty=allow_empty,
+        duplicates=policy,
+    )
 
 
 def read_trajectory(
@@ -95,13 +95,16 @@ def read_trajectory(
     *,
     times_ns: IntArray | None = None,
     allow_empty: bool = False,
+    duplicates: DuplicateStamps | str = DuplicateStamps.ERROR,
 ) -> Trajectory:
     """Read a trajectory file; see `parse_trajectory`."""
     try:
         data = Path(path).read_bytes()
     except OSError as exc:
         raise InvalidTrajectoryFile(path, f"cannot read: {exc.strerror or exc}") from None
-    return parse_trajectory(data, fmt, source=str(path), times_ns=times_ns, allow_empty=allow_empty)
+    return parse_trajectory(
+        data, fmt, source=str(path), times_ns=times_ns, allow_empty=allow_empty, duplicates=duplicates
+    )
 
 
 # ---------------------------------------------------------------------------------------------

@@ -4,8 +4,43 @@ from __future__ import annotations
 
 import numpy as np
 
+from app.scoring.errors import InvalidTrajectoryFile
 from app.scoring.formats.exact import _is_float
-from app.scoring.formats.layout import _Layout, _NoPoses, _Problem, _Table
+from app.scoring.formats.layout import (
+    _LAYOUTS,
+    DuplicateStamps,
+    TrajectoryFormat,
+    _Layout,
+    _NoPoses,
+    _Problem,
+    _Table,
+)
+from app.scoring.formats.validation import _build, _line_of
+from app.scoring.trajectory import IntArray, Trajectory
+
+
+def parse_reference(
+    text: str,
+    fmt: TrajectoryFormat,
+    *,
+    source: str = "<input>",
+    times_ns: IntArray | None = None,
+    allow_empty: bool = False,
+    duplicates: DuplicateStamps = DuplicateStamps.ERROR,
+) -> Trajectory:
+    """Parse `text` line by line (the definition of what the formats accept); every problem is an
+    `InvalidTrajectoryFile` naming `source` and the 1-based line."""
+    layout = _LAYOUTS[fmt]
+    table: _Table | None = None
+    try:
+        table = _slow_table(text, layout)
+        return _build(table, layout, times_ns, duplicates)
+    except _NoPoses as problem:
+        if allow_empty:
+            return Trajectory.empty()
+        raise InvalidTrajectoryFile(source, problem.problem) from None
+    except _Problem as problem:
+        raise InvalidTrajectoryFile(source, problem.problem, _line_of(problem, table)) from None
 
 
 def _content_lines(text: str, layout: _Layout) -> list[tuple[int, list[str]]]:

@@ -9,6 +9,7 @@ from app.scoring.formats.layout import (
     MAX_MEDIAN_STEP_S,
     QUAT_NORM_TOLERANCE,
     ROTATION_ORTHONORMAL_TOLERANCE,
+    DuplicateStamps,
     _Layout,
     _Problem,
     _Table,
@@ -16,14 +17,17 @@ from app.scoring.formats.layout import (
 from app.scoring.trajectory import FloatArray, IntArray, Trajectory
 
 
-def _check_times(t_ns: IntArray, layout: _Layout) -> None:
+def _check_times(t_ns: IntArray, layout: _Layout, *, allow_repeats: bool = False) -> None:
+    """Strictly increasing (non-decreasing when `allow_repeats`), in the unit the format says."""
     if t_ns.size >= 2:
         step = np.diff(t_ns)
-        bad = np.flatnonzero(step <= 0)
+        bad = np.flatnonzero(step < 0 if allow_repeats else step <= 0)
         if bad.size:
             i = int(bad[0]) + 1
             kind = "duplicate" if step[i - 1] == 0 else "decreasing"
             raise _Problem(f"{kind} timestamp: timestamps must be strictly increasing", row=i)
+    if allow_repeats:
+        t_ns = np.unique(t_ns)  # the unit check looks at distinct stamps
     if t_ns.size >= 2:
         median_step = float(np.median(np.diff(t_ns)))
         if layout.time_digits == 9 and median_step > MAX_MEDIAN_STEP_S * 1e9:
@@ -75,7 +79,12 @@ def _kitti_rotations(values: FloatArray) -> FloatArray:
     return matrix_to_quat(R)
 
 
-def _build(table: _Table, layout: _Layout, times_ns: IntArray | None) -> Trajectory:
+def _build(
+    table: _Table,
+    layout: _Layout,
+    times_ns: IntArray | None,
+    duplicates: DuplicateStamps = DuplicateStamps.ERROR,
+) -> Trajectory:
     values = table.values
     n = values.shape[0]
     data_cols = values[:, 1:] if layout.time_digits is not None else values
@@ -104,13 +113,23 @@ def _build(table: _Table, layout: _Layout, times_ns: IntArray | None) -> Traject
             t_ns = _decimal_tokens_to_int(table.time_tokens, layout.time_digits, layout.time_unit)
         positions = values[:, list(layout.position_cols)]
         quat = _normalised_quaternions(values[:, list(layout.quat_cols_xyzw)])
-    _check_times(t_ns, layout)
+    _check_times(t_ns, layout, allow_repeats=duplicates is not DuplicateStamps.ERROR)
+    if duplicates is not DuplicateStamps.ERROR and t_ns.size >= 2:
+        # stamps are non-decreasing here, so repeats are adjacent: keep the first or last of each run
+        same = t_ns[1:] == t_ns[:-1]
+        if bool(same.any()):
+            keep = np.ones(t_ns.size, dtype=bool)
+            if duplicates is DuplicateStamps.KEEP_FIRST:
+                keep[1:] = ~same
+            else:
+                keep[:-1] = ~same
+            t_ns, positions, quat = t_ns[keep], positions[keep], quat[keep]
     return Trajectory.create(t_ns, positions, quat)
 
 
 def _line_of(problem: _Problem, table: _Table | None) -> int | None:
     if problem.line is not None:
         return problem.line
-    if problem.row is None or table is None:
+    if problem.row is None or table is None or table.lines is None:
         return None
     return int(table.lines[problem.row]) if problem.row < len(table.lines) else None
