@@ -16,6 +16,7 @@ import math
 import sys
 import time
 from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO, TypeVar
 
@@ -35,10 +36,53 @@ TRAJECTORY_SUFFIXES = {".txt", ".csv", ".tum"}
 
 T = TypeVar("T")
 
+#: What `--compat TOOL` sets: each tool's own defaults (evo: evo_ape / evo_rpe's argparse defaults;
+#: tum: the TUM RGB-D scripts evaluate_ate.py, and evaluate_rpe.py with --fixed_delta). `bench` is
+#: the benchmark's protocol, used when no --compat is given. An explicit flag overrides any of them.
+COMPAT_PRESETS: dict[str, dict[str, Any]] = {
+    "bench": {
+        "align": "posyaw",
+        "association": "one-to-one",
+        "max_diff": 0.02,
+        "offset": 0.0,
+        "rpe_delta": 2.0,
+        "rpe_unit": "s",
+        "rpe_pairs": "all",
+        "rpe_pairs_from": "ref",
+    },
+    "evo": {
+        "align": "none",
+        "association": "nearest",
+        "max_diff": 0.01,
+        "offset": 0.0,
+        "rpe_delta": 1.0,
+        "rpe_unit": "f",
+        "rpe_pairs": "consecutive",
+        "rpe_pairs_from": "est",
+    },
+    "tum": {
+        "align": "se3",
+        "association": "one-to-one",
+        "max_diff": 0.02,
+        "offset": 0.0,
+        "rpe_delta": 1.0,
+        "rpe_unit": "s",
+        "rpe_pairs": "all",
+        "rpe_pairs_from": "est",
+    },
+}
+
+#: KITTI files paired by index have no times: RPE separations default to evo's 1 frame.
+INDEX_PAIRING_RPE = {"rpe_delta": 1.0, "rpe_unit": "f"}
+
 EPILOG = """\
-evo's numbers (evo_ape / evo_rpe defaults, here with SE(3) alignment and 1-frame RPE):
-  --association nearest --max-diff 0.01 --rpe-pairs consecutive --rpe-pairs-from est \\
-  --align se3 --rpe-delta 1 --rpe-unit f
+--compat evo   evo_ape / evo_rpe defaults: --align none --association nearest --max-diff 0.01
+               --rpe-delta 1 --rpe-unit f --rpe-pairs consecutive --rpe-pairs-from est
+               (`evo_ape -a` is `--compat evo --align se3`)
+--compat tum   TUM RGB-D evaluate_ate.py (and evaluate_rpe.py --fixed_delta): --align se3
+               --association one-to-one --max-diff 0.02 --rpe-delta 1 --rpe-unit s --rpe-pairs all
+               --rpe-pairs-from est
+Explicit flags override the preset. KITTI files without --times are paired row by row.
 Metric definitions: docs/metrics.md."""
 
 
@@ -87,28 +131,29 @@ def _add_scoring_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--ref-format", choices=FORMATS, default="tum", help="reference format (default tum)")
     group.add_argument("--est-format", choices=FORMATS, default="tum", help="estimate format (default tum)")
     group.add_argument(
+        "--compat",
+        choices=("evo", "tum"),
+        help="set every option below to that tool's defaults (see the table at the end)",
+    )
+    # None: not given, so --compat (or the benchmark's protocol) decides
+    group.add_argument(
         "--align",
         choices=("none", "se3", "sim3", "posyaw", "origin"),
-        default="posyaw",
         help="alignment of the estimate onto the reference (default posyaw: 4-DOF x, y, z, yaw)",
     )
     group.add_argument(
         "--association",
         choices=("one-to-one", "nearest"),
-        default="one-to-one",
         help="time association: one-to-one greedy by |dt| (default) or evo's nearest",
     )
-    group.add_argument("--max-diff", type=_max_diff, default=0.02, metavar="S", help="max |dt| in s (0.02)")
-    group.add_argument("--offset", type=_offset, default=0.0, metavar="S", help="added to estimate times (s)")
-    group.add_argument("--rpe-delta", type=_rpe_delta, default=2.0, metavar="X", help="RPE separation (2)")
-    group.add_argument("--rpe-unit", choices=("s", "m", "f"), default="s", help="unit of --rpe-delta (s)")
-    group.add_argument(
-        "--rpe-pairs", choices=("all", "consecutive"), default="all", help="RPE pairing (default all)"
-    )
+    group.add_argument("--max-diff", type=_max_diff, metavar="S", help="max |dt| in s (0.02)")
+    group.add_argument("--offset", type=_offset, metavar="S", help="added to estimate times (s; 0)")
+    group.add_argument("--rpe-delta", type=_rpe_delta, metavar="X", help="RPE separation (2)")
+    group.add_argument("--rpe-unit", choices=("s", "m", "f"), help="unit of --rpe-delta (s)")
+    group.add_argument("--rpe-pairs", choices=("all", "consecutive"), help="RPE pairing (default all)")
     group.add_argument(
         "--rpe-pairs-from",
         choices=("ref", "est"),
-        default="ref",
         help="measure RPE separations on the reference (default) or the estimate (evo's default)",
     )
     group.add_argument(
@@ -122,6 +167,12 @@ def _add_scoring_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--times", type=Path, metavar="FILE", help="KITTI timestamps for both" + times_help)
     group.add_argument("--ref-times", type=Path, metavar="FILE", help="KITTI timestamps of the reference")
     group.add_argument("--est-times", type=Path, metavar="FILE", help="KITTI timestamps of the estimate")
+    group.add_argument(
+        "--duplicate-stamps",
+        choices=("error", "keep-first", "keep-last"),
+        default="error",
+        help="repeated timestamps: refuse (default, as the server does) or keep the first/last pose",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object (DESIGN.md §9)")
 
 
@@ -163,18 +214,40 @@ def register(subparsers: Any) -> None:
 # Shared pieces
 
 
-def options_from_args(args: argparse.Namespace) -> EvaluationOptions:
+def option_values(args: argparse.Namespace, *, paired_by_index: bool = False) -> dict[str, Any]:
+    """The scoring option values: explicit flags, else `--compat`'s preset, else the benchmark's.
+
+    Poses paired by index carry no times: RPE then defaults to 1 frame, and a separation in
+    seconds or a time offset is refused."""
+    preset = dict(COMPAT_PRESETS[args.compat or "bench"])
+    if paired_by_index:
+        preset.update(INDEX_PAIRING_RPE)
+    values = {
+        key: getattr(args, key) if getattr(args, key) is not None else default
+        for key, default in preset.items()
+    }
+    if paired_by_index and values["rpe_unit"] == "s":
+        raise UserError(
+            "KITTI poses paired by index have no times: use --rpe-unit f or m, or give --times FILE"
+        )
+    if paired_by_index and values["offset"] != 0.0:
+        raise UserError("KITTI poses paired by index have no times: --offset needs --times FILE")
+    return values
+
+
+def options_from_args(args: argparse.Namespace, *, paired_by_index: bool = False) -> EvaluationOptions:
     from app.scoring.options import EvaluationOptions
 
+    values = option_values(args, paired_by_index=paired_by_index)
     return EvaluationOptions(
-        align=args.align,
-        association=args.association,
-        max_diff_s=args.max_diff,
-        offset_s=args.offset,
-        rpe_delta=args.rpe_delta,
-        rpe_unit=args.rpe_unit,
-        rpe_pairs=args.rpe_pairs,
-        rpe_pairs_from=args.rpe_pairs_from,
+        align=values["align"],
+        association=values["association"],
+        max_diff_s=values["max_diff"],
+        offset_s=values["offset"],
+        rpe_delta=values["rpe_delta"],
+        rpe_unit=values["rpe_unit"],
+        rpe_pairs=values["rpe_pairs"],
+        rpe_pairs_from=values["rpe_pairs_from"],
         drift_lengths_m=tuple(args.drift_lengths),
     )
 
@@ -193,17 +266,111 @@ def _times_for(path: Path | None, name: str | None) -> IntArray | None:
     return read_timestamps(path)
 
 
-def _load(path: Path, fmt: str, times: Path | None, name: str | None = None) -> Trajectory:
+#: One second per row: poses paired by index get the times 0, 1, 2, ... s, so that row i of the
+#: reference and row i of the estimate associate (exactly) and nothing else does.
+INDEX_STEP_NS = 1_000_000_000
+
+
+def _load(
+    path: Path,
+    fmt: str,
+    times_ns: IntArray | None,
+    *,
+    duplicates: str = "error",
+    times_source: str | None = None,
+) -> Trajectory:
+    """Read one trajectory. KITTI needs `times_ns`: from a times file (`times_source` names it; its
+    length must equal the number of poses) or, for poses paired by index, `index_times`."""
+    from app.scoring.errors import InvalidTrajectoryFile
     from app.scoring.formats import read_trajectory
 
     if not path.is_file():
         raise UserError(f"{path}: no such file")
-    times_ns = _times_for(times, name) if fmt == "kitti" else None
     if fmt == "kitti" and times_ns is None:
         raise UserError(
-            f"{path}: KITTI files have no timestamps; pass --times FILE (or --ref-times/--est-times)"
+            f"{path}: KITTI files have no timestamps; pass --times FILE (or --ref-times/--est-times), "
+            "or give both files as KITTI to pair them row by row"
         )
-    return read_trajectory(path, fmt, times_ns=times_ns)
+    try:
+        traj = read_trajectory(
+            path, fmt, times_ns=times_ns if fmt == "kitti" else None, duplicates=duplicates
+        )
+    except InvalidTrajectoryFile as exc:
+        if "duplicate timestamp" in exc.problem and duplicates == "error":
+            raise UserError(
+                f"{exc}; to keep one pose per stamp pass --duplicate-stamps keep-first or keep-last"
+            ) from None
+        raise
+    if fmt == "kitti" and times_source is not None and times_ns is not None and len(traj) != len(times_ns):
+        raise UserError(
+            f"{times_source}: {len(times_ns)} timestamps but {path} has {len(traj)} poses: "
+            "row i of the poses is time i, so both must have the same length"
+        )
+    return traj
+
+
+def index_times(path: Path) -> IntArray:
+    """Times 0, 1, 2, ... s for the rows of a KITTI file paired by index (one per line at most)."""
+    import numpy as np
+
+    try:
+        lines = path.read_bytes().count(b"\n") + 1
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    return np.arange(lines, dtype=np.int64) * INDEX_STEP_NS
+
+
+def paired_by_index(args: argparse.Namespace) -> bool:
+    """Both files KITTI and no times for either: row i of the reference is row i of the estimate."""
+    return (
+        args.ref_format == "kitti"
+        and args.est_format == "kitti"
+        and args.times is None
+        and args.ref_times is None
+        and args.est_times is None
+    )
+
+
+def load_pair(
+    args: argparse.Namespace,
+    ref_path: Path,
+    est_path: Path,
+    name: str | None = None,
+    *,
+    ref_times: IntArray | None = None,
+    est_times: IntArray | None = None,
+) -> tuple[Trajectory, Trajectory]:
+    """Reference and estimate of one sequence, with their KITTI times resolved."""
+    if paired_by_index(args):
+        ref = _load(ref_path, "kitti", index_times(ref_path), duplicates=args.duplicate_stamps)
+        est = _load(est_path, "kitti", index_times(est_path), duplicates=args.duplicate_stamps)
+        if len(ref) != len(est):
+            raise UserError(
+                f"{est_path}: {len(est)} poses but the reference {ref_path} has {len(ref)}: KITTI files "
+                "without times are paired row by row, so both must have the same number of poses "
+                "(or give --times)"
+            )
+        return ref, est
+    ref_file, est_file = _ref_times(args), _est_times(args)
+    if ref_times is None and args.ref_format == "kitti":
+        ref_times = _times_for(ref_file, name)
+    if est_times is None and args.est_format == "kitti":
+        est_times = _times_for(est_file, name)
+    ref = _load(
+        ref_path,
+        args.ref_format,
+        ref_times,
+        duplicates=args.duplicate_stamps,
+        times_source=str(ref_file) if ref_file is not None else None,
+    )
+    est = _load(
+        est_path,
+        args.est_format,
+        est_times,
+        duplicates=args.duplicate_stamps,
+        times_source=str(est_file) if est_file is not None else None,
+    )
+    return ref, est
 
 
 def _ref_times(args: argparse.Namespace) -> Path | None:
@@ -266,17 +433,25 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from app.scoring.evaluation import evaluate_trajectory
 
     _keep_freed_memory()
-    options = options_from_args(args)
-    ref = _load(args.ref, args.ref_format, _ref_times(args))
-    est = _load(args.est, args.est_format, _est_times(args))
+    by_index = paired_by_index(args)
+    options = options_from_args(args, paired_by_index=by_index)
+    ref, est = load_pair(args, args.ref, args.est)
     evaluation = evaluate_trajectory(ref, est, options)
     if args.plot is not None:
         _write_plot(evaluation, args.plot, title=args.est.name)
     if args.json:
-        _print_json(evaluation.to_dict(), sys.stdout)
+        _print_json({**evaluation.to_dict(), "pairing": PAIRING[by_index]}, sys.stdout)
     else:
-        sys.stdout.write(format_evaluation(evaluation, ref_name=str(args.ref), est_name=str(args.est)))
+        sys.stdout.write(
+            format_evaluation(
+                evaluation, ref_name=str(args.ref), est_name=str(args.est), paired_by_index=by_index
+            )
+        )
     return 0
+
+
+#: The JSON's "pairing": how reference and estimate poses were put together.
+PAIRING = {False: "time", True: "index"}
 
 
 def _fmt(value: float | None, digits: int = 4) -> str:
@@ -285,7 +460,9 @@ def _fmt(value: float | None, digits: int = 4) -> str:
     return f"{value:.{digits}f}"
 
 
-def format_evaluation(evaluation: TrajectoryEvaluation, *, ref_name: str, est_name: str) -> str:
+def format_evaluation(
+    evaluation: TrajectoryEvaluation, *, ref_name: str, est_name: str, paired_by_index: bool = False
+) -> str:
     """The readable table of `drivebench evaluate`."""
     import numpy as np
 
@@ -299,8 +476,13 @@ def format_evaluation(evaluation: TrajectoryEvaluation, *, ref_name: str, est_na
         f"drivebench evaluate (scorer {e.scorer_version})",
         f"  reference   {ref_name}: {e.n_ref} poses",
         f"  estimate    {est_name}: {e.n_est} poses",
-        f"  matched     {e.matched} pairs, coverage {100 * e.coverage:.1f} % "
-        f"({o.association.value}, max diff {o.max_diff_s:g} s, offset {o.offset_s:g} s)",
+        (
+            f"  matched     {e.matched} pairs, coverage {100 * e.coverage:.1f} % "
+            "(paired by index: KITTI files without times, row i with row i)"
+            if paired_by_index
+            else f"  matched     {e.matched} pairs, coverage {100 * e.coverage:.1f} % "
+            f"({o.association.value}, max diff {o.max_diff_s:g} s, offset {o.offset_s:g} s)"
+        ),
         f"  alignment   {a.method.value}: scale {a.scale:.6f}, yaw {yaw_deg:.3f} deg, "
         f"tilt {tilt_deg:.3f} deg, translation {t} m",
         *(
@@ -389,30 +571,86 @@ class Progress:
         self.close()
 
 
+@dataclass(frozen=True)
+class Sequence_:
+    """One sequence of `evaluate-dir`: its reference file and, from a benchmark folder, the
+    session's image timestamps (the times of KITTI estimates, as on the server)."""
+
+    reference: Path
+    image_times: Path | None = None
+
+
+def _references(ref_dir: Path) -> tuple[dict[str, Sequence_], dict[str, str]]:
+    """Sequences of REF_DIR by name, and those that cannot be evaluated with the reason.
+
+    A benchmark folder (with benchmark.yaml, from `dataset generate` or `export-public`) gives one
+    sequence per session, named as in a submission archive (`<location>__<session>`), with its
+    groundtruth.txt; a session without ground truth in this copy is skipped. Any other directory
+    gives one sequence per trajectory file."""
+    from app.benchmarks.folder import BENCHMARK_FILE
+
+    if not (ref_dir / BENCHMARK_FILE).is_file():
+        return {name: Sequence_(path) for name, path in _trajectory_files(ref_dir).items()}, {}
+    from app.benchmarks.errors import BenchmarkError
+    from app.benchmarks.folder import read_benchmark
+    from app.benchmarks.naming import session_to_filename
+
+    try:
+        folder = read_benchmark(ref_dir)
+    except BenchmarkError as exc:
+        raise UserError(str(exc)) from None
+    refs: dict[str, Sequence_] = {}
+    skipped: dict[str, str] = {}
+    for session in folder.sessions:
+        name = session_to_filename(session.name).removesuffix(".txt")
+        files = folder.files(session.name)
+        if files.groundtruth is None:
+            why = "hidden in this copy" if session.groundtruth else "the session has no lidar reference"
+            skipped[name] = f"no ground truth ({why})"
+        else:
+            refs[name] = Sequence_(files.groundtruth, files.image_timestamps)
+    return refs, skipped
+
+
 def run_evaluate_dir(args: argparse.Namespace) -> int:
     from app.scoring import SCORER_VERSION
     from app.scoring.errors import ScoringError
     from app.scoring.evaluation import evaluate_trajectory, pool_evaluations
+    from app.scoring.formats import read_timestamps
 
     _keep_freed_memory()
-    options = options_from_args(args)
-    refs = _trajectory_files(args.ref_dir)
+    by_index = paired_by_index(args)
+    options = options_from_args(args, paired_by_index=by_index)
+    refs, skipped = _references(args.ref_dir)
     ests = _trajectory_files(args.est_dir)
-    if not refs:
-        raise UserError(f"{args.ref_dir}: no trajectory files (*.txt, *.csv)")
+    if not refs and not skipped:
+        raise UserError(f"{args.ref_dir}: no trajectory files (*.txt, *.csv) and no benchmark.yaml")
     if args.plot is not None:
         args.plot.mkdir(parents=True, exist_ok=True)
 
     results: dict[str, TrajectoryEvaluation] = {}
     errors: dict[str, str] = {}
     names = sorted(refs)
-    for name in Progress(len(names), sys.stderr).wrap(names, lambda n: n):
+    for name in names:
         if name not in ests:
-            errors[name] = f"no estimate file for sequence {name!r} in {args.est_dir}"
-            continue
+            skipped[name] = f"no estimate file {name}.txt in {args.est_dir}"
+    todo = [name for name in names if name in ests]
+    for name in Progress(len(todo), sys.stderr).wrap(todo, lambda n: n):
+        sequence = refs[name]
         try:
-            ref = _load(refs[name], args.ref_format, _ref_times(args), name)
-            est = _load(ests[name], args.est_format, _est_times(args), name)
+            # a benchmark's KITTI estimate is stamped with the session's image times, as on the server
+            est_times = (
+                read_timestamps(sequence.image_times)
+                if sequence.image_times is not None
+                and args.est_format == "kitti"
+                and _est_times(args) is None
+                else None
+            )
+            if est_times is not None:
+                ref = _load(sequence.reference, args.ref_format, None, duplicates=args.duplicate_stamps)
+                est = _load(ests[name], "kitti", est_times, duplicates=args.duplicate_stamps)
+            else:
+                ref, est = load_pair(args, sequence.reference, ests[name], name)
             evaluation = evaluate_trajectory(ref, est, options)
         except (ScoringError, UserError) as exc:
             errors[name] = str(exc)
@@ -420,22 +658,35 @@ def run_evaluate_dir(args: argparse.Namespace) -> int:
         results[name] = evaluation
         if args.plot is not None:
             _write_plot(evaluation, args.plot / f"{name}.png", title=name)
-    unmatched = sorted(set(ests) - set(refs))
+    unmatched = sorted(set(ests) - set(refs) - set(skipped))
 
     sequences: dict[str, Any] = {}
-    for name in names:
+    for name in todo:
         sequences[name] = results[name].to_dict() if name in results else {"error": errors[name]}
-    aggregate = pool_evaluations([results[name] for name in names if name in results])
+    aggregate = pool_evaluations([results[name] for name in todo if name in results])
     aggregate["failed"] = len(errors)
-    aggregate["complete"] = not errors
-    report = {"scorer_version": SCORER_VERSION, "sequences": sequences, "aggregate": aggregate}
+    aggregate["skipped"] = len(skipped)
+    aggregate["complete"] = not errors and not skipped
+    report: dict[str, Any] = {
+        "scorer_version": SCORER_VERSION,
+        "pairing": PAIRING[by_index],
+        "sequences": sequences,
+        "aggregate": aggregate,
+        "skipped": dict(sorted(skipped.items())),
+    }
     if unmatched:
         report["unmatched_estimates"] = unmatched
     if args.json:
         _print_json(report, sys.stdout)
     else:
-        sys.stdout.write(format_directory(results, errors, aggregate, unmatched, names))
+        sys.stdout.write(format_directory(results, errors, aggregate, unmatched, todo, skipped))
     if not results:
+        if not todo:
+            raise UserError(
+                f"no sequence has both a reference in {args.ref_dir} and an estimate in {args.est_dir} "
+                f"({len(skipped)} skipped); estimates are named like the references "
+                "(<location>__<session>.txt for a benchmark folder)"
+            )
         raise UserError(f"no sequence could be scored ({len(errors)} failed); see the report above")
     return 1 if errors else 0
 
@@ -446,8 +697,10 @@ def format_directory(
     aggregate: dict[str, Any],
     unmatched: Iterable[str],
     names: Sequence[str],
+    skipped: dict[str, str] | None = None,
 ) -> str:
-    width = max([len(n) for n in names] + [8])
+    skipped = skipped or {}
+    width = max([len(n) for n in [*names, *skipped]] + [8])
     head = (
         f"{'sequence':<{width}}  {'matched':>8} {'cover%':>7} {'ATE rmse':>9} {'RPE t':>9} {'RPE r':>8} "
         f"{'t_err%':>7} {'r_err':>8} {'L_ref':>9} {'L_est':>9}"
@@ -463,12 +716,14 @@ def format_directory(
             f"{_fmt(e.rpe.trans.rmse):>9} {_fmt(e.rpe.rot_deg.rmse, 3):>8} {_fmt(e.drift.t_err_pct, 3):>7} "
             f"{_fmt(e.drift.r_err_deg_per_m, 5):>8} {e.length_ref_m:>9.1f} {e.length_est_m:>9.1f}"
         )
+    for name in sorted(skipped):
+        lines.append(f"{name:<{width}}  skipped: {skipped[name]}")
     if results:
         drift = aggregate["drift"]
         ate = aggregate["ate"]
         lines += [
             "-" * len(head),
-            f"{len(results)} scored, {len(errors)} failed; "
+            f"{len(results)} scored, {len(errors)} failed, {len(skipped)} skipped; "
             f"pooled drift t_err {_fmt(drift['t_err_pct'], 3)} %, "
             f"r_err {_fmt(drift['r_err_deg_per_m'], 5)} deg/m; ATE rmse mean {_fmt(ate['rmse_mean'])} m, "
             f"median {_fmt(ate['rmse_median'])} m",

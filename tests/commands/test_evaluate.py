@@ -68,6 +68,7 @@ def test_evaluate_json_equals_the_library_result(
         offset_s=0.001,
     )
     expected = evaluate_trajectory(read_trajectory(pair[0]), read_trajectory(pair[1]), options).to_dict()
+    assert got.pop("pairing") == "time"  # poses associated by time, not by index
     assert got == json.loads(json.dumps(expected))
     assert got["drift"]["lengths_m"] == [10.0, 25.0]
 
@@ -92,7 +93,11 @@ def test_evaluate_kitti_with_times(tmp_path: Path, capsys: pytest.CaptureFixture
         [*base, "--est-format", "kitti", "--times", str(tmp_path / "times.txt"), "--json"], capsys
     )
     assert code == 0 and json.loads(out)["matched"] == 400
-    code, _, err = run([*base, "--est-format", "kitti"], capsys)
+    # a KITTI estimate against a TUM reference needs its times
+    write_trajectory(tmp_path / "gt_tum.txt", gt)
+    code, _, err = run(
+        ["evaluate", str(tmp_path / "gt_tum.txt"), str(tmp_path / "est.txt"), "--est-format", "kitti"], capsys
+    )
     assert code == 2 and err.startswith("error: ") and "--times" in err
 
 
@@ -222,15 +227,24 @@ def test_evaluate_dir_json_reports_missing_and_pools_the_rest(
 ) -> None:
     ref_dir, est_dir = make_dirs(tmp_path)
     code, out, err = run(["evaluate-dir", str(ref_dir), str(est_dir), "--json"], capsys)
-    assert code == 1  # one sequence failed, the others are scored
+    assert code == 0  # one sequence has no estimate: skipped, not failed
     assert err == ""  # no progress bar when stderr is not a terminal
     report = json.loads(out)
-    assert set(report) == {"scorer_version", "sequences", "aggregate", "unmatched_estimates"}
+    assert set(report) == {
+        "scorer_version",
+        "pairing",
+        "sequences",
+        "aggregate",
+        "skipped",
+        "unmatched_estimates",
+    }
     seqs = report["sequences"]
-    assert "no estimate file" in seqs["lvdi_F1__2019-07-01"]["error"]
+    assert (
+        "lvdi_F1__2019-07-01" not in seqs and "no estimate file" in report["skipped"]["lvdi_F1__2019-07-01"]
+    )
     assert seqs["B2_F1__2019-05-01"]["matched"] == 500
     agg = report["aggregate"]
-    assert agg["sequences"] == 2 and agg["failed"] == 1 and agg["complete"] is False
+    assert agg["sequences"] == 2 and agg["failed"] == 0 and agg["skipped"] == 1 and agg["complete"] is False
     assert report["unmatched_estimates"] == ["extra"]
     assert agg["ate"]["rmse_mean"] == pytest.approx(
         (
@@ -251,7 +265,7 @@ def test_evaluate_dir_table_plots_and_unscorable_file(
     )
     assert code == 1
     assert "lvdi_F1__2019-07-01  FAILED: " in out and ":1: zero quaternion" in out
-    assert "2 scored, 1 failed" in out
+    assert "2 scored, 1 failed, 0 skipped" in out
     assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == [
         "B2_F1__2019-05-01.png",
         "B6_B1__2019-06-01.png",
@@ -268,7 +282,7 @@ def test_evaluate_dir_all_scored_exits_0_and_nothing_scored_exits_2(
     empty = tmp_path / "empty"
     empty.mkdir()
     code, _, err = run(["evaluate-dir", str(ref_dir), str(empty)], capsys)
-    assert code == 2 and err.startswith("error: no sequence could be scored")
+    assert code == 2 and err.startswith("error: no sequence has both a reference")
     code, _, err = run(["evaluate-dir", str(tmp_path / "missing"), str(est_dir)], capsys)
     assert code == 2 and "not a directory" in err
 
