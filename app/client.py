@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -153,6 +153,42 @@ class DrivebenchClient:
         body: dict[str, Any] = self._request("POST", f"/api/v1/submissions/{submission_id}/publish")
         return body
 
+    def unpublish(self, submission_id: int) -> dict[str, Any]:
+        """`POST /api/v1/submissions/{id}/unpublish` (owner or admin): off the leaderboard."""
+        body: dict[str, Any] = self._request("POST", f"/api/v1/submissions/{submission_id}/unpublish")
+        return body
+
+    def withdraw(self, submission_id: int) -> dict[str, Any]:
+        """`POST /api/v1/submissions/{id}/withdraw` (owner or admin): gone from every board, for good."""
+        body: dict[str, Any] = self._request("POST", f"/api/v1/submissions/{submission_id}/withdraw")
+        return body
+
+    def my_submissions(self, track: str | None = None) -> list[dict[str, Any]]:
+        """`GET /api/v1/submissions`: the token owner's submissions (newest first)."""
+        params = {"track": track} if track else None
+        body: list[dict[str, Any]] = self._request("GET", "/api/v1/submissions", params=params)
+        return body
+
+    def quota(self, track: str) -> dict[str, Any]:
+        """`GET /api/v1/tracks/{track}/quota`: what is left of the token owner's quota on a track."""
+        body: dict[str, Any] = self._request("GET", f"/api/v1/tracks/{track}/quota")
+        return body
+
+    def benchmark(self) -> dict[str, Any]:
+        """`GET /api/v1/benchmark`: the public facts (locations, sessions, tracks, rules)."""
+        body: dict[str, Any] = self._request("GET", "/api/v1/benchmark")
+        return body
+
+    def methods(self) -> list[dict[str, Any]]:
+        """`GET /api/v1/methods`: the token owner's methods."""
+        body: list[dict[str, Any]] = self._request("GET", "/api/v1/methods")
+        return body
+
+    def update_method(self, method_id: int, changes: Mapping[str, Any]) -> dict[str, Any]:
+        """`PATCH /api/v1/methods/{id}` with the fields to change (the owner only)."""
+        body: dict[str, Any] = self._request("PATCH", f"/api/v1/methods/{method_id}", json=dict(changes))
+        return body
+
     def health(self) -> dict[str, Any]:
         body: dict[str, Any] = self._request("GET", "/api/v1/health")
         return body
@@ -290,3 +326,80 @@ def exit_code_for(status: str) -> int:
     if status in TERMINAL_STATES and status != "scored":
         return 1
     return 0
+
+
+def require_token(config: ClientConfig, what: str) -> None:
+    """A `UserError` saying that `what` needs an API token, when the config has none."""
+    if not config.token:
+        raise UserError(
+            f"{what} needs an API token: pass --token or set {TOKEN_ENV} "
+            "(`drivebench token create NAME` prints one)"
+        )
+
+
+def _when(value: Any) -> str:
+    """An ISO timestamp from the API, shortened to minutes (UTC); '-' for none."""
+    if not value:
+        return "-"
+    text = str(value).replace("T", " ")
+    return text[:16]
+
+
+def format_submissions(rows: Sequence[Mapping[str, Any]], quotas: Mapping[str, Mapping[str, Any]]) -> str:
+    """`drivebench submissions`: my submissions, then the remaining quota per track."""
+    lines: list[str] = []
+    if rows:
+        table = [
+            [
+                str(row.get("id")),
+                str(row.get("track")),
+                str(row.get("method_name")),
+                str(row.get("status")),
+                "yes" if row.get("published") else "no",
+                _format_cell(row.get("rank_value")),
+                _when(row.get("created_at")),
+            ]
+            for row in rows
+        ]
+        headers = ["id", "track", "method", "status", "published", "rank value", "created (UTC)"]
+        lines.append(render_table(headers, table))
+    else:
+        lines.append("no submissions yet")
+    if quotas:
+        quota_rows = [
+            [
+                track,
+                _format_cell(q.get("remaining_day")),
+                _format_cell(q.get("remaining_month")),
+                _format_cell(q.get("remaining_rejected_day")),
+                _when(q.get("next_allowed_at")),
+            ]
+            for track, q in quotas.items()
+        ]
+        lines.append("")
+        lines.append("remaining quota ('-': no limit)")
+        lines.append(
+            render_table(["track", "today", "this month", "rejected today", "next allowed (UTC)"], quota_rows)
+        )
+    return "\n".join(lines)
+
+
+def format_methods(methods: Sequence[Mapping[str, Any]]) -> str:
+    """`drivebench methods`: my methods and their metadata."""
+    if not methods:
+        return "no methods yet (a method is created by its first submission)"
+    rows = [
+        [
+            str(m.get("id")),
+            str(m.get("name")),
+            str(m.get("setting") or "-"),
+            "yes" if m.get("monocular") else "no",
+            _format_cell(m.get("runtime_s")),
+            str(m.get("hardware") or "-"),
+            str(m.get("paper_url") or "-"),
+            str(m.get("code_url") or "-"),
+        ]
+        for m in methods
+    ]
+    headers = ["id", "name", "setting", "monocular", "runtime s", "hardware", "paper", "code"]
+    return render_table(headers, rows)

@@ -42,9 +42,9 @@ from pathlib import Path
 from typing import IO, Any
 from urllib.parse import unquote, urlsplit
 
+from app.core.datadir import DEFAULT_DATA_DIR  # the one default of every command
 from app.core.errors import UserError
 
-DEFAULT_DATA_DIR = Path("drivebench-data")
 ADMIN_NAME = "admin"
 ADMIN_EMAIL = "admin@localhost"
 DEMO_PRESET = "demo"

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from app.core.datadir import DEFAULT_DATA_DIR
 from app.core.errors import UserError
 
 
@@ -147,13 +148,88 @@ def run_submit(args: argparse.Namespace) -> int:
 
 
 def run_status(args: argparse.Namespace) -> int:
-    from app.client import ClientConfig, DrivebenchClient, format_status
+    from app.client import ApiError, ClientConfig, DrivebenchClient, format_status
 
     config = ClientConfig.resolve(args.server, args.token)
     with DrivebenchClient(config) as client:
-        body = client.status(args.id)
+        try:
+            body = client.status(args.id)
+        except ApiError as exc:
+            if exc.status_code == 404 and not config.token:
+                # without a token only published submissions are visible: say what is missing
+                raise UserError(
+                    f"submission {args.id} is not public; seeing your own submissions needs an API "
+                    "token: pass --token or set DRIVEBENCH_TOKEN (`drivebench token create NAME` prints one)"
+                ) from None
+            raise
     print(format_status(body))
     return 0
+
+
+def _run_transition(args: argparse.Namespace, action: str) -> int:
+    from app.client import ClientConfig, DrivebenchClient, require_token
+
+    config = ClientConfig.resolve(args.server, args.token)
+    require_token(config, f"`drivebench {action}`")
+    with DrivebenchClient(config) as client:
+        body = getattr(client, action)(args.id)
+    published = "published" if body.get("published") else "not published"
+    print(
+        f"submission {body.get('id')}: {body.get('status')}, {published}"
+        f"  (track {body.get('track')}, method {body.get('method_name')})"
+    )
+    return 0
+
+
+def run_publish(args: argparse.Namespace) -> int:
+    return _run_transition(args, "publish")
+
+
+def run_unpublish(args: argparse.Namespace) -> int:
+    return _run_transition(args, "unpublish")
+
+
+def run_withdraw(args: argparse.Namespace) -> int:
+    return _run_transition(args, "withdraw")
+
+
+def run_submissions(args: argparse.Namespace) -> int:
+    from app.client import ClientConfig, DrivebenchClient, format_submissions, require_token
+
+    config = ClientConfig.resolve(args.server, args.token)
+    require_token(config, "`drivebench submissions`")
+    with DrivebenchClient(config) as client:
+        rows = client.my_submissions(args.track)
+        tracks = [args.track] if args.track else [t["name"] for t in client.benchmark().get("tracks", [])]
+        quotas = {track: client.quota(track) for track in tracks}
+    print(format_submissions(rows, quotas))
+    return 0
+
+
+#: `drivebench methods edit` options and the API fields they set.
+METHOD_FIELDS = ("description", "setting", "runtime_s", "hardware", "paper_url", "code_url", "monocular")
+
+
+def run_methods(args: argparse.Namespace) -> int:
+    from app.client import ClientConfig, DrivebenchClient, format_methods, require_token
+
+    config = ClientConfig.resolve(args.server, args.token)
+    require_token(config, "`drivebench methods`")
+    with DrivebenchClient(config) as client:
+        if getattr(args, "methods_command", None) != "edit":
+            print(format_methods(client.methods()))
+            return 0
+        changes = {key: getattr(args, key) for key in METHOD_FIELDS if getattr(args, key) is not None}
+        if not changes:
+            raise UserError(f"methods edit: nothing to change (give one of {', '.join(_method_flags())})")
+        body = client.update_method(args.id, changes)
+    print(f"method {body.get('id')} ({body.get('name')}) updated: {', '.join(sorted(changes))}")
+    print(format_methods([body]))
+    return 0
+
+
+def _method_flags() -> list[str]:
+    return ["--" + key.replace("_", "-") for key in METHOD_FIELDS]
 
 
 def _client_options(parser: argparse.ArgumentParser) -> None:
@@ -171,7 +247,9 @@ def register(subparsers: Any) -> None:
     serve.add_argument("--host", default="127.0.0.1", help="interface to listen on (default 127.0.0.1)")
     serve.add_argument("--port", type=int, default=8000, help="HTTP port (default 8000)")
     serve.add_argument(
-        "--data-dir", default="drivebench-data", help="database, broker and logs (default ./drivebench-data)"
+        "--data-dir",
+        default=str(DEFAULT_DATA_DIR),
+        help=f"database, broker and logs (default ./{DEFAULT_DATA_DIR})",
     )
     serve.add_argument("--workers", type=int, default=1, help="scoring worker processes (default 1)")
     serve.set_defaults(handler=run_serve)
@@ -240,3 +318,39 @@ def register(subparsers: Any) -> None:
     status.add_argument("id", type=int, help="submission id")
     _client_options(status)
     status.set_defaults(handler=run_status)
+
+    for name, handler, what in (
+        ("publish", run_publish, "put a scored submission on the public leaderboard"),
+        ("unpublish", run_unpublish, "take a submission off the public leaderboard"),
+        ("withdraw", run_withdraw, "withdraw a submission for good (never ranked or re-scored again)"),
+    ):
+        parser = subparsers.add_parser(name, help=what)
+        parser.add_argument("id", type=int, help="submission id")
+        _client_options(parser)
+        parser.set_defaults(handler=handler)
+
+    mine = subparsers.add_parser(
+        "submissions", help="my submissions with their status, and my remaining quota per track"
+    )
+    mine.add_argument("--track", help="only this track")
+    _client_options(mine)
+    mine.set_defaults(handler=run_submissions)
+
+    methods = subparsers.add_parser("methods", help="my methods: list (default) or edit their metadata")
+    _client_options(methods)
+    methods.set_defaults(handler=run_methods)
+    methods_sub = methods.add_subparsers(dest="methods_command", metavar="SUBCOMMAND")
+    listing = methods_sub.add_parser("list", help="list my methods (the default)")
+    _client_options(listing)
+    listing.set_defaults(handler=run_methods)
+    edit = methods_sub.add_parser("edit", help="change a method's metadata (shown on the leaderboard)")
+    edit.add_argument("id", type=int, help="method id (see `drivebench methods`)")
+    edit.add_argument("--description")
+    edit.add_argument("--setting", help="sensors used, e.g. mono+IMU")
+    edit.add_argument("--runtime-s", dest="runtime_s", type=float)
+    edit.add_argument("--hardware")
+    edit.add_argument("--paper-url", dest="paper_url")
+    edit.add_argument("--code-url", dest="code_url")
+    edit.add_argument("--monocular", action=argparse.BooleanOptionalAction, default=None)
+    _client_options(edit)
+    edit.set_defaults(handler=run_methods)

@@ -2,25 +2,81 @@
 
 Every command reads its configuration from the environment (`DATABASE_URL`, `BROKER_URL`, ...;
 see `app.core.settings`) and runs in one committed unit of work. Tasks (re-scoring) are sent only
-after the commit.
+after the commit. `--data-dir DIR` (default `./drivebench-data`, the data directory of
+`drivebench serve`) points every one of them at the database and broker of that directory,
+overriding DATA_DIR, DATABASE_URL and BROKER_URL. A command that needs the tables and finds no
+migrated database says so in one line, naming the command that creates it.
 """
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+from app.core.datadir import DEFAULT_DATA_DIR
+
+if TYPE_CHECKING:
+    from app.core.db import Database
+    from app.core.settings import Settings
 
 # SQLAlchemy, Celery and the settings are imported inside the handlers: every `drivebench` command
 # builds the whole parser, and `drivebench evaluate` must not pay ~0.4 s to import them.
 
 
+def settings_for(args: argparse.Namespace) -> Settings:
+    """The environment's settings, or with `--data-dir` those of that data directory."""
+    from app.core.settings import Settings, get_settings
+
+    if getattr(args, "data_dir", None) is None:
+        return get_settings()
+    # init values win over the environment; empty URLs are derived from the data dir
+    return Settings(data_dir=Path(args.data_dir).resolve(), database_url="", broker_url="")
+
+
+def _data_dir_flag(args: argparse.Namespace) -> str:
+    return f" --data-dir {args.data_dir}" if getattr(args, "data_dir", None) is not None else ""
+
+
+def open_migrated_database(settings: Settings, args: argparse.Namespace) -> Database:
+    """The database of `settings`, or a `UserError` naming the command that creates it when it does
+    not exist or was never migrated (instead of `no such table` deep inside a command)."""
+    from sqlalchemy.engine import make_url
+    from sqlalchemy.exc import SQLAlchemyError
+
+    from app.core import migrations
+    from app.core.db import Database
+    from app.core.errors import UserError
+
+    url = make_url(settings.database_url)
+    where = url.database if settings.is_sqlite else url.render_as_string(hide_password=True)
+    create = (
+        f"create it with `drivebench db upgrade{_data_dir_flag(args)}` "
+        f"(or start `drivebench serve{_data_dir_flag(args)}`, which also loads the demo benchmark)"
+    )
+    if settings.is_sqlite and url.database not in (None, "", ":memory:") and not Path(url.database).is_file():
+        raise UserError(f"no database at {where}: {create}")
+    database = Database(settings.database_url)
+    try:
+        with database.engine.connect() as conn:
+            revision = migrations.current_revision(conn)
+    except SQLAlchemyError as exc:
+        database.dispose()
+        reason = str(getattr(exc, "orig", None) or exc).splitlines()[0]
+        raise UserError(f"cannot open the database at {where}: {reason}") from None
+    if revision is None:
+        database.dispose()
+        raise UserError(f"the database at {where} has no tables (not migrated): {create}")
+    return database
+
+
 def run_db_upgrade(args: argparse.Namespace) -> int:
     from app.core import migrations
     from app.core.db import Database
-    from app.core.settings import get_settings
 
-    settings = get_settings()
+    settings = settings_for(args)
+    if settings.is_sqlite:
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
     migrations.upgrade(settings.database_url, args.revision)
     database = Database(settings.database_url)
     try:
@@ -33,10 +89,8 @@ def run_db_upgrade(args: argparse.Namespace) -> int:
 
 def run_user_create(args: argparse.Namespace) -> int:
     from app.accounts.service import create_user
-    from app.core.db import Database
-    from app.core.settings import get_settings
 
-    database = Database(get_settings().database_url)
+    database = open_migrated_database(settings_for(args), args)
     try:
         with database.session() as db:
             user = create_user(db, args.name, args.email, args.password, admin=args.admin)
@@ -49,11 +103,9 @@ def run_user_create(args: argparse.Namespace) -> int:
 
 def run_token_create(args: argparse.Namespace) -> int:
     from app.accounts.service import create_token, get_user_by_name
-    from app.core.db import Database
-    from app.core.settings import get_settings
 
-    settings = get_settings()
-    database = Database(settings.database_url)
+    settings = settings_for(args)
+    database = open_migrated_database(settings, args)
     try:
         with database.session() as db:
             user = get_user_by_name(db, args.name)
@@ -73,15 +125,13 @@ def run_token_create(args: argparse.Namespace) -> int:
 
 
 def run_rescore(args: argparse.Namespace) -> int:
-    from app.core.db import Database
     from app.core.queue import TaskBuffer, TaskQueue
-    from app.core.settings import get_settings
     from app.submissions.service import request_rescore
 
     if not args.all and not args.track:
         raise _usage("rescore: give --track T or --all")
-    settings = get_settings()
-    database = Database(settings.database_url)
+    settings = settings_for(args)
+    database = open_migrated_database(settings, args)
     tasks = TaskBuffer()
     try:
         with database.session() as db:
@@ -103,11 +153,9 @@ def run_rescore(args: argparse.Namespace) -> int:
 def run_dataset_load(args: argparse.Namespace) -> int:
     from app.benchmarks.folder import read_benchmark
     from app.benchmarks.service import load_benchmark
-    from app.core.db import Database
-    from app.core.settings import get_settings
 
     folder = read_benchmark(args.bench)
-    database = Database(get_settings().database_url)
+    database = open_migrated_database(settings_for(args), args)
     try:
         with database.session() as db:
             report = load_benchmark(db, folder)
@@ -125,7 +173,20 @@ def add_dataset_load(sub: Any) -> None:
         description="Load BENCH (the host's full folder, with hidden ground truth) into DATABASE_URL.",
     )
     parser.add_argument("bench", type=Path, metavar="BENCH", help="benchmark folder with benchmark.yaml")
+    add_data_dir(parser)
     parser.set_defaults(handler=run_dataset_load)
+
+
+def add_data_dir(parser: argparse.ArgumentParser) -> None:
+    """`--data-dir DIR`: the data directory whose database (and broker) the command uses."""
+    parser.add_argument(
+        "--data-dir",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help=f"data directory of `drivebench serve` (default ./{DEFAULT_DATA_DIR}, or DATA_DIR / "
+        "DATABASE_URL from the environment)",
+    )
 
 
 def _positive_days(text: str) -> int:
@@ -149,6 +210,7 @@ def register(subparsers: Any) -> None:
     db_sub = db.add_subparsers(dest="db_command", metavar="SUBCOMMAND", required=True)
     upgrade = db_sub.add_parser("upgrade", help="apply the migrations to DATABASE_URL")
     upgrade.add_argument("--revision", default="head", help="target revision (default: head)")
+    add_data_dir(upgrade)
     upgrade.set_defaults(handler=run_db_upgrade)
 
     user = subparsers.add_parser("user", help="accounts")
@@ -158,6 +220,7 @@ def register(subparsers: Any) -> None:
     create.add_argument("--email", required=True)
     create.add_argument("--password", required=True)
     create.add_argument("--admin", action="store_true", help="role admin (moderation, baselines, no quota)")
+    add_data_dir(create)
     create.set_defaults(handler=run_user_create)
 
     token = subparsers.add_parser("token", help="API tokens")
@@ -169,6 +232,7 @@ def register(subparsers: Any) -> None:
         "--days", type=_positive_days, default=None, help="lifetime in days (default: TOKEN_LIFETIME_DAYS)"
     )
     token_create.add_argument("--never-expires", action="store_true")
+    add_data_dir(token_create)
     token_create.set_defaults(handler=run_token_create)
 
     rescore = subparsers.add_parser(
@@ -188,4 +252,5 @@ def register(subparsers: Any) -> None:
     rescore.add_argument(
         "--force", action="store_true", help="re-score every scored entry, also those that are current"
     )
+    add_data_dir(rescore)
     rescore.set_defaults(handler=run_rescore)

@@ -15,6 +15,8 @@ from pathlib import Path
 from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from app.core.datadir import DEFAULT_DATA_DIR
+
 DEFAULT_SECRET_KEY = "insecure-development-key-change-me"
 MIN_SECRET_KEY_CHARS = 32
 
@@ -31,7 +33,9 @@ class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="", case_sensitive=False, extra="ignore")
 
     environment: Environment = Environment.DEVELOPMENT
-    data_dir: Path = Field(default=Path("data"), description="embedded default: SQLite file and broker here")
+    data_dir: Path = Field(
+        default=DEFAULT_DATA_DIR, description="embedded default: SQLite file and broker here"
+    )
     database_url: str = Field(
         default="", description="SQLAlchemy URL; default sqlite:///DATA_DIR/drivebench.db"
     )

@@ -238,4 +238,7 @@ def test_a_localization_file_without_poses_means_nothing_was_localized(
     assert (out["n_p"], out["n_fp"], out["n_tp"], out["s_prf"], out["weights"]) == (0, 0.0, 0.0, None, [])
     assert out["recall"]["percent"] == [0.0, 0.0, 0.0] and out["recall"]["queries"] == 30
     assert main(["placerec", str(ref_path), str(loc_path)]) == 0
-    assert "n/a (no localizations)" in capsys.readouterr().out
+    table = capsys.readouterr().out
+    assert "n/a (no localizations)" in table
+    # the table shows the recall lines too, as --json does
+    assert "recall (0.25 m, 2°)    0.0 %  (0 of 30)" in table and "query frames answered  0 of 30" in table
