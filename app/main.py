@@ -26,6 +26,7 @@ from sqlalchemy.exc import TimeoutError as PoolTimeout
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from app.core.apidocs import install_api_docs
 from app.core.db import Database, ping
 from app.core.errors import HTTPError, UserError
 from app.core.queue import TaskQueue
@@ -218,7 +219,7 @@ def create_app(
         title="drivebench",
         summary="Segway DRIVE benchmark leaderboard: submissions, scores and rankings",
         version="1",
-        docs_url="/api/docs",
+        docs_url=None,  # served offline by install_api_docs (FastAPI's pages load a CDN)
         redoc_url=None,
         openapi_url="/api/openapi.json",
         lifespan=lifespan,
@@ -235,6 +236,7 @@ def create_app(
     for router in (benchmark, submissions, leaderboards, accounts, health_router()):
         app.include_router(router, prefix=API_PREFIX)
     install_error_handlers(app)
+    install_api_docs(app)
     app.add_middleware(
         BodySizeLimit,
         max_bytes=settings.max_upload_bytes + MULTIPART_OVERHEAD_BYTES,

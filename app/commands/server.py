@@ -232,9 +232,14 @@ def _method_flags() -> list[str]:
     return ["--" + key.replace("_", "-") for key in METHOD_FIELDS]
 
 
-def _client_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--server", help="server URL (default $DRIVEBENCH_SERVER or http://127.0.0.1:8000)")
-    parser.add_argument("--token", help="API token (default $DRIVEBENCH_TOKEN)")
+def _client_options(parser: argparse.ArgumentParser, *, nested: bool = False) -> None:
+    """--server and --token; `nested` for a sub-command of a parser that has them too (argparse
+    would otherwise reset the parent's values to the sub-command's defaults)."""
+    default: Any = argparse.SUPPRESS if nested else None
+    parser.add_argument(
+        "--server", default=default, help="server URL (default $DRIVEBENCH_SERVER or http://127.0.0.1:8000)"
+    )
+    parser.add_argument("--token", default=default, help="API token (default $DRIVEBENCH_TOKEN)")
 
 
 def register(subparsers: Any) -> None:
@@ -341,7 +346,7 @@ def register(subparsers: Any) -> None:
     methods.set_defaults(handler=run_methods)
     methods_sub = methods.add_subparsers(dest="methods_command", metavar="SUBCOMMAND")
     listing = methods_sub.add_parser("list", help="list my methods (the default)")
-    _client_options(listing)
+    _client_options(listing, nested=True)
     listing.set_defaults(handler=run_methods)
     edit = methods_sub.add_parser("edit", help="change a method's metadata (shown on the leaderboard)")
     edit.add_argument("id", type=int, help="method id (see `drivebench methods`)")
@@ -352,5 +357,5 @@ def register(subparsers: Any) -> None:
     edit.add_argument("--paper-url", dest="paper_url")
     edit.add_argument("--code-url", dest="code_url")
     edit.add_argument("--monocular", action=argparse.BooleanOptionalAction, default=None)
-    _client_options(edit)
+    _client_options(edit, nested=True)
     edit.set_defaults(handler=run_methods)
