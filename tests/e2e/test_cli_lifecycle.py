@@ -14,7 +14,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from tests.e2e.procs import free_port
+from tests.e2e.procs import free_port, wait_for
 from tests.e2e.test_embedded_serve import Serve
 
 pytestmark = [pytest.mark.services, pytest.mark.timeout(600)]
@@ -49,6 +49,17 @@ class Shell:
         return done.stdout
 
 
+def wait_idle(server: str, timeout_s: float = 400) -> None:
+    """Until the first start's baselines are scored. Scoring holds SQLite's write lock today, so a
+    command run beside it can meet `database is locked` (issue 8, item 5, fixed separately)."""
+
+    def idle() -> bool:
+        counts = httpx.get(f"{server}/api/v1/status", timeout=30).json()["submissions"]
+        return counts.get("scored", 0) > 0 and not counts.get("queued") and not counts.get("running")
+
+    wait_for(idle, timeout_s=timeout_s, what="the baselines to be scored", poll_s=1.0)
+
+
 @pytest.fixture(scope="module")
 def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Serve, Shell]]:
     """One `drivebench serve` for the module, started as the README says, with the default data dir
@@ -57,6 +68,7 @@ def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Serve, Sh
     serve = Serve(root / "drivebench-data", free_port())
     try:
         serve.line_with("api token:", timeout_s=400)
+        wait_idle(serve.url)
         yield serve, Shell(root, serve.url)
     finally:
         serve.kill()
