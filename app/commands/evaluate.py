@@ -289,7 +289,7 @@ def _load(
     if fmt == "kitti" and times_ns is None:
         raise UserError(
             f"{path}: KITTI files have no timestamps; pass --times FILE (or --ref-times/--est-times), "
-            "or give both files as KITTI to pair them row by row"
+            "or give no times at all to pair two KITTI files row by row"
         )
     try:
         traj = read_trajectory(
