@@ -6,8 +6,7 @@ Generates TUM files under bench/out/ (gitignored; reused when present): a ~1 m/s
 at 100 Hz and a noisy estimate with jittered timestamps. Numbers are printed as in typical SLAM
 output: times with 6 decimals (µs), positions 6, quaternions 9. For each size it runs
 
-    drivebench evaluate REF EST --align se3 --association nearest --max-diff 0.01
-        --rpe-delta 1 --rpe-unit f --rpe-pairs consecutive --rpe-pairs-from est --json
+    drivebench evaluate REF EST --compat evo --align se3 --json
         (evo's settings: the same association and pairs; drivebench also computes rotation ATE/RPE
         and KITTI drift over 5 lengths)
     drivebench evaluate REF EST --json      (the benchmark's defaults: one-to-one, posyaw, 2 s all pairs)
@@ -15,7 +14,8 @@ output: times with 6 decimals (µs), positions 6, quaternions 9. For each size i
 
 and reports the best wall time of `--repeat` runs (`--repeat-large` above 200k poses) and the peak
 RSS (ru_maxrss of that child, from os.wait4), plus the ratios evo / drivebench. It also checks that
-the ATE and RPE numbers agree. The machine is shared: the load average is printed with the results.
+the ATE and RPE numbers agree, and times the parsing of both files in-process (drivebench's reader
+against `np.loadtxt`). The machine is shared: the load average is printed with the results.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ import sys
 import tempfile
 import time
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -74,6 +75,23 @@ def make_files(n: int) -> tuple[Path, Path]:
     jitter = rng.integers(-2_000_000, 2_000_001, n)  # ±2 ms
     write_tum(est_path, t_ns + jitter, pe, qe)
     return ref_path, est_path
+
+
+def parse_times(ref: Path, est: Path, repeat: int) -> tuple[float, float]:
+    """Best wall seconds of reading both files with drivebench's reader (exact int64 ns times,
+    validated) and with `np.loadtxt` (floats only, no validation), in this process."""
+    from app.scoring.formats import read_trajectory
+
+    def best_of(read: Callable[[Path], object]) -> float:
+        times = []
+        for _ in range(repeat):
+            start = time.perf_counter()
+            read(ref)
+            read(est)
+            times.append(time.perf_counter() - start)
+        return min(times)
+
+    return best_of(read_trajectory), best_of(np.loadtxt)
 
 
 def measure(cmd: list[str], env: dict[str, str]) -> tuple[float, float]:
@@ -127,11 +145,8 @@ def main() -> None:
     )
     for n in [int(s) for s in args.sizes.split(",")]:
         ref, est = make_files(n)
-        evo_like = [
-            *("--align", "se3", "--association", "nearest", "--max-diff", "0.01"),
-            *("--rpe-delta", "1", "--rpe-unit", "f", "--rpe-pairs", "consecutive", "--rpe-pairs-from", "est"),
-            "--json",
-        ]
+        # evo's defaults (--compat evo) with evo's -a (--align se3)
+        evo_like = ["--compat", "evo", "--align", "se3", "--json"]
         ours_evo = [str(BIN / "drivebench"), "evaluate", str(ref), str(est), *evo_like]
         ours_default = [str(BIN / "drivebench"), "evaluate", str(ref), str(est), "--json"]
         ape = [str(BIN / "evo_ape"), "tum", str(ref), str(est), "-a"]
@@ -168,6 +183,11 @@ def main() -> None:
             ("defaults", t_def, m_def),
         ):
             print(f"  evo / drivebench ({label}): time {t_evo / t:.1f}x, peak memory {m_evo / m:.1f}x")
+        t_parse, t_loadtxt = parse_times(ref, est, repeat)
+        print(
+            f"  parsing both files in-process: read_trajectory {t_parse:.3f} s "
+            f"(np.loadtxt of the same files, floats only: {t_loadtxt:.3f} s)"
+        )
         print(f"  load average now {os.getloadavg()[0]:.1f}")
         sys.stdout.flush()
 
