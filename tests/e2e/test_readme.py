@@ -17,6 +17,7 @@ from __future__ import annotations
 import os
 import re
 import secrets
+import shlex
 import shutil
 import subprocess
 import sys
@@ -141,7 +142,11 @@ def test_every_readme_command_block_runs(tmp_path: Path, pg_url: str, redis_brok
                 env["DRIVEBENCH_SERVER"] = serve.url
                 ran += 1
                 continue
-            script: list[str] = ["pids=()"]
+            # background servers are stopped however the block ends
+            script: list[str] = [
+                "pids=()",
+                """trap '[ ${#pids[@]} -eq 0 ] || kill "${pids[@]}" 2>/dev/null || true' EXIT""",
+            ]
             for line in lines:
                 for placeholder, value in placeholders.items():
                     line = line.replace(placeholder, value)
@@ -151,13 +156,12 @@ def test_every_readme_command_block_runs(tmp_path: Path, pg_url: str, redis_brok
                     extra = f" --port {port}" if name == "api" else ""
                     script.append(f"{line}{extra} > {name}.log 2>&1 & pids+=($!)")
                     if name == "api":
-                        script.append(f"{sys.executable} -c {wait_for_health(port)!r}")
+                        script.append(f"{sys.executable} -c {shlex.quote(wait_for_health(port))}")
                     else:
                         script.append(f"sleep 3; kill -0 $! || (cat {name}.log; exit 1)")
                 else:
                     script.append(line)
                 ran += 1
-            script.append('[ ${#pids[@]} -eq 0 ] || kill "${pids[@]}"')
             bash("\n".join(script), work, env)
     finally:
         if serve is not None:
