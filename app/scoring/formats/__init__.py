@@ -11,12 +11,19 @@ Formats (one pose per line; blank lines and `#` comments ignored):
 
 Timestamps become int64 nanoseconds straight from the decimal text (split at the point, never through
 a float). Every problem raises `InvalidTrajectoryFile` naming the file, the 1-based line and what is
-wrong. Parsing is vectorised on the file's bytes: one `np.fromstring` pass converts every number
-(newlines turned into NaN markers, so the number of columns of every line is checked exactly), and
-the time column's bytes are gathered at the line starts and converted to integers digit column by
-digit column. Only when that fast path meets something unusual (leading whitespace, NaN text, a bad
-line) does the line-by-line parser take over; it accepts the same files and produces the precise
-error messages.
+wrong.
+
+Two readers, held against each other by the tests:
+
+- `reference` (`parse_reference`): line by line; it defines what each format accepts and names the
+  line of every problem.
+- `fast` (`parse_fast`): numpy's C reader (`np.loadtxt`) for the numbers, the time column's bytes
+  gathered at the line starts and converted to integers digit column by digit column. It returns
+  a trajectory only when the file is well formed (ASCII, no leading whitespace, every row valid),
+  and then exactly the reference reader's; anything else it leaves to the reference reader.
+
+`parse_trajectory` / `read_trajectory` run the fast reader and fall back to the reference reader;
+`writers` writes every format exactly (`format_trajectory`, `format_timestamps`).
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""The vectorised reader: well-formed files parsed on their bytes; `_FastPathMiss` otherwise."""
+"""The fast reader: well-formed files parsed by numpy's C reader, exact times from the bytes of the
+time column; anything unusual or invalid is left to the reference reader (`reference.py`)."""
 
 from __future__ import annotations
 
