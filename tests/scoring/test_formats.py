@@ -320,14 +320,21 @@ def test_mixed_timestamp_widths_are_grouped() -> None:
 
 def test_fast_path_hands_over_on_unusual_input() -> None:
     layout = layouts._LAYOUTS[layouts.TrajectoryFormat.TUM]
-    unusual = (" 1 0 0 0 0 0 0 1\n", "1 0 0 0 0 0 0 1\n2 0 0 0 0 0 1\n", "1,0\n", "1 0 0 0 0 0 0 1\r2\n")
+    unusual = (
+        "1 0 0 0 0 0 0 1\n2 0 0 0 0 0 1\n",
+        "1,0\n",
+        "1 0 0 0 0 0 0 1\r2\n",
+        "1" * 40 + " 0 0 0 0 0 0 1\n",
+    )
     for text in (*unusual, "1 0 0 0 0 0 0 1 # é\n"):
         with pytest.raises(fast_reader._FastPathMiss):
             fast_reader._fast_table(text.encode(), layout)
     # a NaN is read, then refused by validation: the reference reader names the line
     assert fast_reader.parse_fast(b"1 nan 0 0 0 0 0 1\n", layouts.TrajectoryFormat.TUM) is None
     assert error_of("1 nan 0 0 0 0 0 1\n").line == 1
-    # leading whitespace is still read, by the line parser
+    # leading whitespace is read by both readers alike
+    fast = fast_reader.parse_fast(b" 1 0 0 0 0 0 0 1\n", layouts.TrajectoryFormat.TUM)
+    assert fast is not None and fast.t_ns.tolist() == [1_000_000_000]
     assert parse_trajectory(" 1 0 0 0 0 0 0 1\n").t_ns.tolist() == [1_000_000_000]
 
 

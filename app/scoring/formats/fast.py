@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import io
 import warnings
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,100 +37,88 @@ def parse_fast(
         return None
 
 
-def _without_header(body: bytes) -> bytes:
-    """EuRoC's first content line may be a header (`timestamp,px,...` without `#`): blank it out
-    (keeping its newline), as the reference reader skips it."""
+def _first_content(body: bytes, *, comma: bool) -> tuple[bytes, int]:
+    """`body` with EuRoC's header line blanked out (a first content line such as `timestamp,px,...`
+    without `#`, which the reference reader skips; its newline is kept), and the number of tokens
+    on the first data line (0 when there is none)."""
     pos = 0
+    header_allowed = comma
     while True:
         end = body.find(b"\n", pos)
         line = body[pos : end if end >= 0 else len(body)]
-        tokens = line.split(b"#", 1)[0].replace(b",", b" ").split()
+        content = line.split(b"#", 1)[0]
+        tokens = (content.replace(b",", b" ") if comma else content).split()
         if tokens:
             first = tokens[0].decode("ascii")
-            if first[:1].isalpha() and not _is_float(first):
-                return body[:pos] + (body[end:] if end >= 0 else b"")
-            return body
+            if header_allowed and first[:1].isalpha() and not _is_float(first):
+                body = body[:pos] + (body[end:] if end >= 0 else b"")
+                header_allowed = False
+                end = pos  # the blanked line is now empty: go on from its newline
+            else:
+                return body, len(tokens)
         if end < 0:
-            return body
+            return body, 0
         pos = end + 1
+
+
+_TOKEN_WINDOW = 32
+"""Bytes kept of each time token; a longer token is left to the reference reader."""
 
 
 def _fast_table(data: bytes, layout: _Layout) -> _Table:
     """Parse a well-formed ASCII file with numpy's C reader (`np.loadtxt`); `_FastPathMiss` for
     anything else, which the reference reader then reads (and locates the problem in).
 
-    The numbers come from `np.loadtxt` (comments, blank lines and the column count handled in C);
-    the time column's bytes are gathered at the line starts (`_first_tokens`) and converted to
-    integers exactly (`_exact_time_ints`). The table carries no line numbers: a file that fails
+    One `np.loadtxt` pass (comments, blank lines and the column count handled in C) reads the time
+    column as bytes and the others as floats (a structured dtype); the time text is then converted
+    to integers exactly (`_exact_time_ints`). The table carries no line numbers: a file that fails
     validation is read again by the reference reader, which names the line.
     """
     if not data.isascii() or (b"\r" in data and data.count(b"\r") != data.count(b"\r\n")):
         raise _FastPathMiss  # non-ASCII text (the reference reader checks UTF-8), lone CR
-    body = _without_header(data) if layout.comma else data
+    body, first_columns = _first_content(data, comma=layout.comma)
+    columns = layout.min_columns if layout.exact_columns else first_columns
+    if first_columns == 0 or columns < layout.min_columns:
+        raise _FastPathMiss
+    W = _TOKEN_WINDOW
+    dtype: np.dtype[Any] = np.dtype(np.float64)
+    if layout.time_digits is not None:
+        dtype = np.dtype([("t", f"S{W}"), *((f"c{c}", np.float64) for c in range(1, columns))])
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # "input contained no data" is a warning
         try:
-            values = np.loadtxt(
+            table: NDArray[Any] = np.loadtxt(
                 io.BytesIO(body),
-                dtype=np.float64,
+                dtype=dtype,
                 comments="#",
                 delimiter="," if layout.comma else None,
-                ndmin=2,
+                ndmin=1 if layout.time_digits is not None else 2,
                 encoding="ascii",
             )
         except (ValueError, UserWarning):
             raise _FastPathMiss from None
-    rows, columns = values.shape
-    if rows == 0 or columns < layout.min_columns or (layout.exact_columns and columns != layout.min_columns):
+    rows = table.shape[0]
+    if rows == 0:
         raise _FastPathMiss
     if layout.time_digits is None:
-        return _Table(None, values, None)
-    tokens = _first_tokens(body, rows, comma=layout.comma)
-    if tokens is None:
-        raise _FastPathMiss  # a line starts with whitespace, or a time token is very long
+        if table.shape[1] != columns:
+            raise _FastPathMiss
+        return _Table(None, table, None)
+    values = np.empty((rows, columns), dtype=np.float64)
+    values[:, 0] = 0.0  # the time column: exact integers below
+    for c in range(1, columns):
+        values[:, c] = table[f"c{c}"]
+    tokens = np.ascontiguousarray(table["t"]).view(np.uint8).reshape(rows, W)
+    if bool(tokens[:, W - 1].any()) or (layout.comma and bool((tokens[:, 0] == _SPACE).any())):
+        raise _FastPathMiss  # a time token that may have been cut at W bytes; " 123," in a CSV
     t_ns = _exact_time_ints(tokens, layout.time_digits)
     if t_ns is None:
-        texts = [token.decode("ascii") for token in tokens.view(f"S{tokens.shape[1]}").ravel().tolist()]
+        texts = [token.decode("ascii") for token in table["t"].tolist()]
         return _Table(texts, values, None)
     return _Table(None, values, None, t_ns)
 
 
-_TOKEN_WINDOW = 32
-_SPACE, _HASH, _COMMA, _NEWLINE = 32, 35, 44, 10
-
-
-def _first_tokens(body: bytes, rows: int, *, comma: bool) -> NDArray[np.uint8] | None:
-    """(rows, W) bytes of the first token of each content line, NUL-padded; None when a line
-    starts with whitespace, the content lines are not `rows`, or a token exceeds W bytes.
-
-    Content lines are those not starting with a newline or `#`. Line starts come from the newline
-    positions, the W bytes after each from a sliding-window view of the buffer (one gather of
-    `rows` rows, no per-line Python)."""
-    arr = np.frombuffer(body, dtype=np.uint8)
-    newlines = np.flatnonzero(arr == _NEWLINE)
-    line_starts = np.concatenate(([0], newlines + 1))
-    line_starts = line_starts[line_starts < arr.size]
-    first = arr[line_starts]
-    if bool(np.any((first <= _SPACE) & (first != _NEWLINE))):
-        return None  # leading whitespace or a whitespace-only line: the reference reader decides
-    starts = line_starts[(first != _NEWLINE) & (first != _HASH)]
-    if starts.size != rows:
-        return None
-    W = _TOKEN_WINDOW
-    block = np.empty((starts.size, W), dtype=np.uint8)
-    n_inside = int(np.searchsorted(starts, arr.size - W, side="right"))  # starts are increasing
-    if n_inside:
-        block[:n_inside] = np.lib.stride_tricks.sliding_window_view(arr, W)[starts[:n_inside]]
-    for k in range(n_inside, starts.size):  # the last few lines of the file
-        block[k] = np.frombuffer(body[starts[k] : starts[k] + W].ljust(W, b" "), dtype=np.uint8)
-    is_end = (block <= _SPACE) | (block == _HASH)
-    if comma:
-        is_end |= block == _COMMA
-    ends = np.argmax(is_end, axis=1)
-    if not bool(is_end[np.arange(starts.size), ends].all()):
-        return None  # no separator within W bytes
-    np.multiply(block, np.arange(W) < ends[:, None], out=block)  # NUL after each token
-    return block
+_SPACE = 32
 
 
 def _exact_time_ints(M: NDArray[np.uint8], digits: int) -> IntArray | None:
