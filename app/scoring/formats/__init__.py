@@ -17,10 +17,11 @@ Two readers, held against each other by the tests:
 
 - `reference` (`parse_reference`): line by line; it defines what each format accepts and names the
   line of every problem.
-- `fast` (`parse_fast`): numpy's C reader (`np.loadtxt`) for the numbers, the time column's bytes
-  gathered at the line starts and converted to integers digit column by digit column. It returns
-  a trajectory only when the file is well formed (ASCII, no leading whitespace, every row valid),
-  and then exactly the reference reader's; anything else it leaves to the reference reader.
+- `fast` (`parse_fast`): one pass of numpy's C reader (`np.loadtxt`, a structured dtype: the time
+  column as bytes, the others as floats), the time bytes converted to integers digit column by
+  digit column. It returns a trajectory only when the file is well formed (ASCII, every row
+  valid), and then exactly the reference reader's; anything else it leaves to the reference
+  reader.
 
 `parse_trajectory` / `read_trajectory` run the fast reader and fall back to the reference reader;
 `writers` writes every format exactly (`format_trajectory`, `format_timestamps`).
