@@ -26,6 +26,7 @@ from sqlalchemy.exc import DataError, DisconnectionError, IntegrityError, Operat
 from sqlalchemy.exc import TimeoutError as PoolTimeout
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from app.core.apidocs import install_api_docs
 from app.core.db import Database, is_database_busy
 from app.core.deps import request_slots
 from app.core.errors import HTTPError, UserError
@@ -184,7 +185,7 @@ def create_app(
         title="drivebench",
         summary="Segway DRIVE benchmark leaderboard: submissions, scores and rankings",
         version="1",
-        docs_url="/api/docs",
+        docs_url=None,  # served offline by install_api_docs (FastAPI's pages load a CDN)
         redoc_url=None,
         openapi_url="/api/openapi.json",
         lifespan=lifespan,
@@ -202,12 +203,13 @@ def create_app(
     for router in (benchmark, submissions, leaderboards, accounts, health_router()):
         app.include_router(router, prefix=API_PREFIX)
     install_error_handlers(app)
+    install_api_docs(app)
     app.add_middleware(
         RequestGuards,
         upload_limit_bytes=settings.max_upload_bytes,
         upload_prefixes=(f"{API_PREFIX}/submissions",),
     )
     app.include_router(metrics_router())
-    app.add_middleware(SecurityHeaders, docs_paths=("/api/docs", "/api/docs/oauth2-redirect"))
+    app.add_middleware(SecurityHeaders, docs_paths=("/api/docs", "/api/redoc"))
     app.add_middleware(RequestObservability)  # outermost: ids, one log line and metrics per request
     return app

@@ -35,10 +35,11 @@ CSP_HTML = (
 )
 CSP_OTHER = "default-src 'none'; frame-ancestors 'none'; sandbox"
 CSP_API_DOCS = (
-    # FastAPI's Swagger UI page starts itself with an inline script and loads its bundle from a CDN;
-    # the exception is for that one page only, still framed by no one.
-    "default-src 'self'; script-src 'self' 'unsafe-inline' https://cdn.jsdelivr.net; "
-    "style-src 'self' 'unsafe-inline' https://cdn.jsdelivr.net; img-src 'self' data: https:; "
+    # The Swagger UI and ReDoc pages start themselves with an inline script (their bundles are
+    # served from this site, `app.core.apidocs`; ReDoc runs a blob: worker); the exception is for
+    # those pages only, still framed by no one.
+    "default-src 'self'; script-src 'self' 'unsafe-inline'; style-src 'self' 'unsafe-inline'; "
+    "img-src 'self' data:; worker-src 'self' blob:; "
     "object-src 'none'; base-uri 'none'; form-action 'self'; frame-ancestors 'none'"
 )
 

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from app.core.datadir import DEFAULT_DATA_DIR  # the one default of every command
 from app.core.multiproc import fresh_metrics_dir
 
-DEFAULT_DATA_DIR = Path("drivebench-data")
 ADMIN_NAME = "admin"
 ADMIN_EMAIL = "admin@localhost"
 DEMO_PRESET = "demo"
