@@ -235,6 +235,9 @@ def create_app(
     for router in (benchmark, submissions, leaderboards, accounts, health_router()):
         app.include_router(router, prefix=API_PREFIX)
     install_error_handlers(app)
+    from app.pages import install_pages
+
+    install_pages(app)
     app.add_middleware(
         BodySizeLimit,
         max_bytes=settings.max_upload_bytes + MULTIPART_OVERHEAD_BYTES,

@@ -88,6 +88,12 @@ def authenticate(db: Session, login: str, password: str, *, now: datetime | None
     return user
 
 
+def active_user(db: Session, user_id: int) -> User | None:
+    """The active user with this id, or None (a session cookie of a deleted or disabled account)."""
+    user = UserRepository(db).get(user_id)
+    return user if user is not None and user.is_active else None
+
+
 def get_user_by_name(db: Session, name: str) -> User:
     user = UserRepository(db).by_name(name)
     if user is None:

@@ -57,6 +57,8 @@ class Settings(BaseSettings):
     # Accounts.
     token_lifetime_days: int = Field(default=365, ge=1)
     anonymous_expiry_days: int = Field(default=90, ge=1)
+    registration_open: bool = Field(default=True, description="/account/register accepts sign-ups")
+    session_lifetime_days: int = Field(default=14, ge=1, description="a web login lasts this long")
 
     # Health check: how long to wait for Celery workers to answer a ping, in seconds.
     worker_ping_timeout_s: float = Field(default=1.0, gt=0)

@@ -1,0 +1,137 @@
+"""Public pages: home, leaderboards (per track and per session), status and metric definitions."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Query, Request
+from fastapi.responses import HTMLResponse
+from markdown_it import MarkdownIt
+
+from app.benchmarks.endpoints import read_benchmark
+from app.core.deps import QueueDep, SessionDep, SettingsDep
+from app.leaderboard import service as leaderboards
+from app.pages.tables import arrange
+from app.pages.web import ROOT, PageUser, WebSessionDep, render
+from app.submissions import service as submissions
+from app.submissions.exceptions import NoBenchmark
+
+router = APIRouter(include_in_schema=False)
+
+TOP_ENTRIES_ON_HOME = 3
+METRIC_DOCS = (ROOT / "docs" / "metrics.md", ROOT / "docs" / "metrics-placerec.md")
+
+
+@router.get("/", response_class=HTMLResponse)
+def home(request: Request, db: SessionDep, user: PageUser, _: WebSessionDep) -> HTMLResponse:
+    """What the benchmark is, its sessions (the paper's Table I), the tracks with their leaders."""
+    try:
+        benchmark = read_benchmark(db)
+    except NoBenchmark:
+        return render(request, "home.html", {"benchmark": None}, user=user)
+    boards = {t.name: leaderboards.leaderboard(db, t.name, viewer=user) for t in benchmark.tracks}
+    by_location: dict[str, list[Any]] = {}
+    for session in benchmark.sessions:
+        by_location.setdefault(session.location, []).append(session)
+    return render(
+        request,
+        "home.html",
+        {
+            "benchmark": benchmark,
+            "by_location": by_location,
+            "boards": boards,
+            "top": TOP_ENTRIES_ON_HOME,
+            "gt_version": benchmark.gt_version,
+        },
+        user=user,
+    )
+
+
+@router.get("/leaderboards/{track}", response_class=HTMLResponse)
+def leaderboard_page(
+    request: Request,
+    track: str,
+    db: SessionDep,
+    user: PageUser,
+    _: WebSessionDep,
+    sort: Annotated[str | None, Query(max_length=50)] = None,
+    order: Annotated[str | None, Query(max_length=4)] = None,
+    setting: Annotated[str | None, Query(max_length=100)] = None,
+    page: Annotated[int, Query(ge=1, le=100_000)] = 1,
+) -> HTMLResponse:
+    """A track's ranking, sortable by any column and filtered by setting through the URL."""
+    setting = setting or None
+    board = leaderboards.leaderboard(db, track, viewer=user, setting=setting)
+    view = arrange(board["entries"], board["columns"], sort=sort, order=order, page=page)
+    settings_seen = sorted({e["setting"] for e in board["entries"] if e["setting"]} | {setting or ""} - {""})
+    return render(
+        request,
+        "leaderboard.html",
+        {
+            "board": board,
+            "view": view,
+            "setting": setting,
+            "settings_seen": settings_seen,
+            "gt_version": board["gt_version"],
+            "session_name": None,
+        },
+        user=user,
+    )
+
+
+@router.get("/leaderboards/{track}/sessions/{session:path}", response_class=HTMLResponse)
+def session_leaderboard_page(
+    request: Request,
+    track: str,
+    session: str,
+    db: SessionDep,
+    user: PageUser,
+    _: WebSessionDep,
+    sort: Annotated[str | None, Query(max_length=50)] = None,
+    order: Annotated[str | None, Query(max_length=4)] = None,
+    page: Annotated[int, Query(ge=1, le=100_000)] = 1,
+) -> HTMLResponse:
+    """One session's ranking within a track."""
+    board = leaderboards.session_leaderboard(db, track, session, viewer=user)
+    view = arrange(board["entries"], board["columns"], sort=sort, order=order, page=page)
+    return render(
+        request,
+        "leaderboard.html",
+        {
+            "board": board,
+            "view": view,
+            "setting": None,
+            "settings_seen": [],
+            "gt_version": board["gt_version"],
+            "session_name": board["session"],
+        },
+        user=user,
+    )
+
+
+@router.get("/status", response_class=HTMLResponse)
+def status_page(
+    request: Request, db: SessionDep, user: PageUser, settings: SettingsDep, queue: QueueDep, _: WebSessionDep
+) -> HTMLResponse:
+    """Submissions per status, throughput, and the workers answering a ping."""
+    status = submissions.queue_status(db)
+    try:
+        workers: int | None = queue.count_workers(settings.worker_ping_timeout_s)
+    except Exception:  # the broker is down: the page says so instead of failing
+        workers = None
+    return render(request, "status.html", {"status": status, "workers": workers}, user=user)
+
+
+@lru_cache(maxsize=1)
+def _metrics_html() -> tuple[str, ...]:
+    # The documents are part of the release: rendered once per process. Raw HTML in them is not
+    # passed through (`html=False`), so the page can never carry markup the renderer did not make.
+    md = MarkdownIt("commonmark", {"html": False}).enable("table")
+    return tuple(md.render(path.read_text(encoding="utf-8")) for path in METRIC_DOCS if path.is_file())
+
+
+@router.get("/metrics", response_class=HTMLResponse)
+def metrics_page(request: Request, user: PageUser, _: WebSessionDep) -> HTMLResponse:
+    """Every metric's definition (docs/metrics*.md) and how to reproduce a number."""
+    return render(request, "metrics.html", {"documents": _metrics_html()}, user=user)
