@@ -1,0 +1,180 @@
+"""Public pages: status codes, strict HTML, escaping, sorting and filtering, error pages, query counts."""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+import pytest
+from sqlalchemy import Engine, event
+from sqlalchemy.orm import Session
+
+from tests.pages.conftest import parse_strict, scored
+from tests.service_helpers import TEST_SESSIONS, make_user
+
+XSS = "<script>alert(1)</script>"
+
+
+def _methods_in_order(html: str) -> list[str]:
+    return re.findall(r'<span class="name">([^<]*)</span>', html)
+
+
+@pytest.mark.parametrize(
+    "path",
+    [
+        "/",
+        "/leaderboards/odometry",
+        "/leaderboards/mapping",
+        "/leaderboards/place-recognition",
+        f"/leaderboards/odometry/sessions/{TEST_SESSIONS[0]}",
+        "/status",
+        "/metrics",
+        "/account/login",
+        "/account/register",
+    ],
+)
+def test_every_public_page_is_200_strict_html_with_the_security_headers(
+    web: Any, tiny: Session, path: str
+) -> None:
+    alice = make_user(tiny, "alice")
+    scored(tiny, alice, "alpha", setting="mono")
+    response = web.get(path)
+    assert response.status_code == 200, response.text
+    assert response.headers["content-type"].startswith("text/html")
+    parse_strict(response.text)
+    assert "script-src 'self'" in response.headers["content-security-policy"]
+    assert "<script" not in response.text  # pages need no script at all
+
+
+def test_home_shows_the_sessions_table_the_tracks_and_their_leaders(web: Any, tiny: Session) -> None:
+    alice = make_user(tiny, "alice")
+    scored(tiny, alice, "alpha")
+    html = web.get("/").text
+    for session in TEST_SESSIONS:
+        assert session in html
+    for track in ("odometry", "mapping", "place-recognition"):
+        assert f'href="/leaderboards/{track}"' in html
+    assert "alpha" in html
+    assert "ground truth version <code>1</code>" in html
+
+
+def test_home_without_a_benchmark_says_how_to_load_one(web: Any, db: Session) -> None:
+    response = web.get("/")
+    assert response.status_code == 200
+    assert "drivebench dataset load" in response.text
+    parse_strict(response.text)
+
+
+def test_a_method_named_like_a_script_is_shown_as_text(web: Any, tiny: Session) -> None:
+    alice = make_user(tiny, "alice")
+    scored(tiny, alice, XSS, hardware=XSS, setting="mono")
+    for path in ("/", "/leaderboards/odometry", f"/leaderboards/odometry/sessions/{TEST_SESSIONS[0]}"):
+        html = web.get(path).text
+        assert XSS not in html
+        assert "&lt;script&gt;alert(1)&lt;/script&gt;" in html
+
+
+def test_leaderboard_sorts_by_any_column_and_filters_by_setting(web: Any, tiny: Session) -> None:
+    alice = make_user(tiny, "alice")
+    scored(tiny, alice, "slow", setting="stereo", runtime_s=9.0)
+    scored(tiny, alice, "fast", setting="mono", runtime_s=0.5)
+    scored(tiny, alice, "middle", setting="mono", runtime_s=2.0)
+    # Equal scores (same archive): rank goes to the earlier submission.
+    assert _methods_in_order(web.get("/leaderboards/odometry").text) == ["slow", "fast", "middle"]
+    by_runtime = web.get("/leaderboards/odometry?sort=runtime").text
+    assert _methods_in_order(by_runtime) == ["fast", "middle", "slow"]
+    assert _methods_in_order(web.get("/leaderboards/odometry?sort=runtime&order=desc").text) == [
+        "slow",
+        "middle",
+        "fast",
+    ]
+    assert _methods_in_order(web.get("/leaderboards/odometry?sort=method").text) == ["fast", "middle", "slow"]
+    mono = web.get("/leaderboards/odometry?setting=mono&sort=runtime").text
+    assert _methods_in_order(mono) == ["fast", "middle"]
+    assert '<option value="mono" selected>' in mono
+    assert "export.csv?setting=mono" in mono
+
+
+def test_leaderboard_shows_units_directions_badges_and_versions(web: Any, tiny: Session) -> None:
+    alice = make_user(tiny, "alice")
+    sub_id = scored(tiny, alice, "alpha", anonymous=True)
+    from app.models import Submission
+
+    row = tiny.get(Submission, sub_id)
+    assert row is not None
+    row.is_baseline = True
+    row.verified = True
+    tiny.commit()
+    html = web.get("/leaderboards/odometry").text
+    assert 't_err <span class="unit">(%)</span> <span class="better" title="lower is better">↓</span>' in html
+    assert 'coverage <span class="better" title="higher is better">↑</span>' in html
+    for badge in ("baseline", "anonymous", "verified"):
+        assert f'<span class="badge {badge}">{badge}</span>' in html
+    assert "by alice" not in html  # anonymous to a visitor
+    assert "gt v1 · " in html
+
+
+def test_bad_table_queries_are_400_pages_naming_the_columns(web: Any, tiny: Session) -> None:
+    response = web.get("/leaderboards/odometry?sort=nope")
+    assert response.status_code == 400
+    assert "t_err_pct" in response.text and response.headers["content-type"].startswith("text/html")
+    assert web.get("/leaderboards/odometry?order=up").status_code == 400
+    assert web.get("/leaderboards/odometry?page=0").status_code == 422
+
+
+def test_unknown_pages_are_html_404_and_the_api_keeps_json(web: Any, tiny: Session) -> None:
+    page = web.get("/leaderboards/no-such-track")
+    assert page.status_code == 404 and page.headers["content-type"].startswith("text/html")
+    assert "no track &#39;no-such-track&#39;" in page.text
+    parse_strict(page.text)
+    api = web.get("/api/v1/leaderboards/no-such-track")
+    assert api.status_code == 404 and api.json()["error"] == "track_not_found"
+    assert web.get("/api/v1/nothing").json() == {"error": "not_found", "detail": "Not Found"}
+    assert web.get("/no/such/page").status_code == 404
+
+
+def test_the_stylesheet_is_served_with_cache_headers(web: Any) -> None:
+    home = web.get("/").text
+    href = re.search(r'href="(/static/style\.css\?v=[0-9a-f]+)"', home)
+    assert href
+    response = web.get(href.group(1))
+    assert response.status_code == 200 and response.headers["content-type"].startswith("text/css")
+    assert response.headers["cache-control"] == "public, max-age=86400"
+    assert web.get("/static/nope.css").status_code == 404
+
+
+def test_status_and_metrics_pages_show_their_facts(web: Any, tiny: Session) -> None:
+    alice = make_user(tiny, "alice")
+    scored(tiny, alice, "alpha")
+    status = web.get("/status").text
+    assert '<td>scored</td><td class="n">1</td>' in status
+    metrics = web.get("/metrics").text
+    assert "<h1>" in metrics and "<table>" in metrics  # Markdown headings and tables are rendered
+    assert "drivebench evaluate" in metrics
+
+
+def test_leaderboard_page_queries_do_not_grow_with_the_entries(web: Any, tiny: Session) -> None:
+    alice = make_user(tiny, "alice")
+
+    def queries_for_board() -> int:
+        # Every engine (the app's own included): the page's SQL statements, nothing else runs now.
+        count = 0
+
+        def counter(*_: Any) -> None:
+            nonlocal count
+            count += 1
+
+        event.listen(Engine, "before_cursor_execute", counter)
+        try:
+            assert web.get("/leaderboards/odometry").status_code == 200
+        finally:
+            event.remove(Engine, "before_cursor_execute", counter)
+        return count
+
+    scored(tiny, alice, "m1")
+    one = queries_for_board()
+    for name in ("m2", "m3", "m4"):
+        scored(tiny, make_user(tiny, f"user-{name}"), name)
+    assert _methods_in_order(web.get("/leaderboards/odometry").text) == ["m1", "m2", "m3", "m4"]
+    assert one > 0
+    assert queries_for_board() == one
