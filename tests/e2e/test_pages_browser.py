@@ -1,0 +1,246 @@
+"""The web pages in a real browser: Debian's chromium driven by Playwright against a real API process.
+
+Never `playwright install` (it downloads a browser): the tests use /usr/bin/chromium (`make install`
+installs it when run as root, as CI does) and fail, saying how to install it, when it is missing.
+axe-core (npm, installed by `make install` into .venv/axe) is injected into every page and must
+report no serious or critical violation. Screenshots at laptop and phone widths are written to
+docs/screenshots/ (committed, shown in the README).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from app.core.db import Database
+from app.submissions.scoring import score_submission
+from tests.e2e.procs import ROOT
+from tests.e2e.stack import Stack, prepare_database, service_env
+from tests.service_helpers import TEST_SESSIONS, make_user, submit, trajectory_archive
+
+CHROMIUM = Path(os.environ.get("CHROMIUM", "/usr/bin/chromium"))
+AXE_JS = Path(os.environ.get("AXE_JS", ROOT / ".venv" / "axe" / "node_modules" / "axe-core" / "axe.min.js"))
+SCREENSHOTS = ROOT / "docs" / "screenshots"
+LAPTOP = {"width": 1280, "height": 800}
+PHONE = {"width": 390, "height": 844}
+XSS = "<script>alert(1)</script>"
+
+AXE_RUN = """async () => {
+  const result = await axe.run(document, {resultTypes: ["violations"]});
+  return result.violations.map(v => ({
+    id: v.id, impact: v.impact, help: v.help, nodes: v.nodes.map(n => n.target.join(" "))
+  }));
+}"""
+
+
+def _require_tools() -> None:
+    if not CHROMIUM.is_file():
+        pytest.fail(
+            f"{CHROMIUM} is missing: install Debian's chromium (`sudo apt-get install -y chromium`, or "
+            "`make install` as root); never `playwright install`"
+        )
+    if not AXE_JS.is_file():
+        pytest.fail(f"{AXE_JS} is missing: run `make install` (it runs `npm install axe-core@4`)")
+
+
+ENTRIES = (
+    # (method, setting, runtime_s, scale of the estimate: 1.0 is exact, so it ranks first)
+    ("wheel-odometry baseline", "+wheel", 0.001, 1.05),
+    ("StereoVO", "stereo", 0.04, 1.01),
+    ("MonoVIO", "mono+IMU", 0.02, 1.002),
+    (XSS, "mono", 1.5, 1.03),
+)
+
+
+@pytest.fixture
+def site(pg_url: str, redis_broker: str, tmp_path: Path) -> Iterator[Stack]:
+    """A real `drivebench api` process over a PostgreSQL database with four scored, published entries."""
+    _require_tools()
+    prepare_database(pg_url, tmp_path / "bench")
+    database = Database(pg_url)
+    try:
+        with database.session() as db:
+            owner = make_user(db, "carla")
+            for method, setting, runtime_s, scale in ENTRIES:
+                sub = submit(
+                    db,
+                    owner,
+                    trajectory_archive(TEST_SESSIONS, scale=scale),
+                    method=method,
+                    setting=setting,
+                    runtime_s=runtime_s,
+                    hardware="i7-8700, 1 core",
+                )
+                assert score_submission(db, sub.id, worker_id="w").action == "scored"
+                sub.published = True
+                sub.is_baseline = method.endswith("baseline")
+                db.commit()
+    finally:
+        database.dispose()
+    stack = Stack(env=service_env(pg_url, redis_broker, tmp_path / "data"), log_dir=tmp_path / "logs")
+    try:
+        stack.start_api()
+        yield stack
+    finally:
+        stack.stop()
+
+
+@pytest.fixture
+def browser() -> Iterator[Any]:
+    _require_tools()
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        chromium = playwright.chromium.launch(
+            executable_path=str(CHROMIUM),
+            args=["--no-sandbox", "--disable-gpu", "--disable-background-networking"],
+        )
+        try:
+            yield chromium
+        finally:
+            chromium.close()
+
+
+def _context(browser: Any, viewport: dict[str, int]) -> Any:
+    context = browser.new_context(viewport=viewport, device_scale_factor=1)
+    # An init script is injected by the browser itself, so the pages' CSP (no inline script) stays on.
+    context.add_init_script(path=str(AXE_JS))
+    return context
+
+
+def _watch(page: Any) -> list[str]:
+    """Console errors of `page` (a CSP violation, a missing stylesheet) collected as they happen."""
+    errors: list[str] = []
+    page.on("console", lambda message: errors.append(message.text) if message.type == "error" else None)
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    return errors
+
+
+def _check_accessibility(page: Any) -> None:
+    violations = page.evaluate(AXE_RUN)
+    serious = [v for v in violations if v["impact"] in ("serious", "critical")]
+    assert not serious, f"axe on {page.url}: {serious}"
+
+
+def _shoot(page: Any, name: str, width: str) -> None:
+    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(SCREENSHOTS / f"{name}-{width}.png"))
+
+
+def _methods(page: Any) -> list[str]:
+    return [text.strip() for text in page.locator("table.board td.method .name").all_inner_texts()]
+
+
+PAGES = (
+    ("home", "/"),
+    ("leaderboard", "/leaderboards/odometry"),
+    ("session", f"/leaderboards/odometry/sessions/{TEST_SESSIONS[0]}"),
+    ("metrics", "/metrics"),
+    ("status", "/status"),
+    ("login", "/account/login"),
+    ("register", "/account/register"),
+)
+
+
+@pytest.mark.services
+@pytest.mark.parametrize("width", ["laptop", "phone"])
+def test_every_public_page_is_accessible_and_clean_in_chromium(site: Stack, browser: Any, width: str) -> None:
+    context = _context(browser, LAPTOP if width == "laptop" else PHONE)
+    try:
+        page = context.new_page()
+        errors = _watch(page)
+        for name, path in PAGES:
+            response = page.goto(site.url + path)
+            assert response is not None and response.status == 200, path
+            # The stylesheet applied (the header's background comes from it), no console error.
+            background = page.evaluate(
+                "getComputedStyle(document.querySelector('header.site')).backgroundColor"
+            )
+            assert background == "rgb(20, 33, 61)", path
+            _check_accessibility(page)
+            if name != "session":
+                _shoot(page, name, width)
+        if width == "phone":
+            # The page itself never scrolls sideways: wide tables scroll inside their wrapper.
+            page.goto(site.url + "/leaderboards/odometry")
+            assert page.evaluate("document.documentElement.scrollWidth") <= PHONE["width"]
+            wrap = page.locator(".table-wrap").first
+            assert wrap.evaluate("el => el.scrollWidth > el.clientWidth")
+        assert errors == []
+    finally:
+        context.close()
+
+
+@pytest.mark.services
+def test_register_log_in_browse_sort_filter_and_log_out(site: Stack, browser: Any) -> None:
+    context = _context(browser, LAPTOP)
+    try:
+        page = context.new_page()
+        errors = _watch(page)
+        page.goto(site.url + "/")
+        page.get_by_role("link", name="Register").first.click()
+        page.get_by_label("User name").fill("dora")
+        page.get_by_label("E-mail").fill("dora@example.org")
+        page.get_by_label("Password").fill("a long enough password")
+        page.get_by_role("button", name="Create account").click()
+        page.wait_for_url(re.compile(r"/account$"))
+        assert page.get_by_text("Logged in as").is_visible()
+        _check_accessibility(page)
+        _shoot(page, "account", "laptop")
+
+        # Log out, then log in again with the new account.
+        page.get_by_role("button", name="Log out").click()
+        page.wait_for_url(site.url + "/")
+        assert page.get_by_role("link", name="Log in", exact=True).is_visible()
+        page.goto(site.url + "/account")
+        page.wait_for_url(re.compile(r"/account/login\?next=/account$"))
+        page.get_by_label("User name or e-mail").fill("dora")
+        page.get_by_label("Password").fill("a long enough password")
+        page.get_by_role("button", name="Log in").click()
+        page.wait_for_url(re.compile(r"/account$"))
+
+        # The leaderboard: ranked by t_err (the exact estimate first), the method named like a script
+        # shown as text (no script ran: no dialog, no console error).
+        page.on("dialog", lambda dialog: errors.append(f"dialog: {dialog.message}"))
+        page.goto(site.url + "/leaderboards/odometry")
+        ranked = _methods(page)
+        assert ranked[0] == "MonoVIO" and ranked[-1] == "wheel-odometry baseline"
+        assert XSS in ranked
+        assert page.locator("table.board .badge.baseline").count() == 1
+
+        # Sort by runtime (fastest first) by clicking its header, then descending by clicking again.
+        page.get_by_role("link", name=re.compile(r"^Runtime")).click()
+        page.wait_for_url(re.compile(r"sort=runtime"))
+        assert _methods(page) == ["wheel-odometry baseline", "MonoVIO", "StereoVO", XSS]
+        page.get_by_role("link", name=re.compile(r"^Runtime")).click()
+        page.wait_for_url(re.compile(r"order=desc"))
+        assert _methods(page)[0] == XSS
+
+        # Filter by setting with the form.
+        page.get_by_label("Setting").select_option("stereo")
+        page.get_by_role("button", name="Filter").click()
+        page.wait_for_url(re.compile(r"setting=stereo"))
+        assert _methods(page) == ["StereoVO"]
+        _check_accessibility(page)
+
+        # API tokens: created, shown once.
+        page.goto(site.url + "/account/tokens")
+        page.get_by_label("Name").fill("laptop")
+        page.get_by_role("button", name="Create a token").click()
+        assert page.locator("#new-token").inner_text().startswith("dbk_")
+        _check_accessibility(page)
+        page.goto(site.url + "/account/tokens")
+        assert page.locator("#new-token").count() == 0
+
+        page.get_by_role("button", name="Log out").click()
+        page.wait_for_url(site.url + "/")
+        page.goto(site.url + "/account")
+        page.wait_for_url(re.compile(r"/account/login"))
+        assert errors == []
+    finally:
+        context.close()
