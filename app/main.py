@@ -241,6 +241,6 @@ def create_app(
     app.add_middleware(
         BodySizeLimit,
         max_bytes=settings.max_upload_bytes + MULTIPART_OVERHEAD_BYTES,
-        prefixes=(f"{API_PREFIX}/submissions",),
+        prefixes=(f"{API_PREFIX}/submissions", "/submit"),
     )
     return app

@@ -1,6 +1,6 @@
 """The web pages: server-rendered Jinja2 over the same services as the JSON API.
 
-One router per area (`public`, `account`); `install_pages(app)` adds them, the stylesheet and the
+One router per area (`public`, `account`, `submit`); `install_pages(app)` adds them, the stylesheet and the
 HTML error pages to an application. Handlers stay thin: parse the request, call one service
 function, render a template.
 """
@@ -18,8 +18,9 @@ def install_pages(app: FastAPI) -> None:
     from app.pages.account import router as account
     from app.pages.errors import install_html_errors
     from app.pages.public import router as public
+    from app.pages.submit import router as submit
 
     app.mount("/static", CachedStatic(directory=STATIC_DIR), name="static")
-    for router in (public, account):
+    for router in (public, account, submit):
         app.include_router(router)
     install_html_errors(app)

@@ -131,14 +131,20 @@ def test_my_submissions_publish_unpublish_withdraw(web: Any, tiny: Session) -> N
     log_in(web)
     page = web.get("/account")
     assert f'action="/account/submissions/{sub_id}/publish"' in page.text
-    assert '<span class="name">alpha</span>' not in web.get("/leaderboards/odometry").text
+    assert (
+        f'<a class="name" href="/submissions/{sub_id}">alpha</a>'
+        not in web.get("/leaderboards/odometry").text
+    )
     token = csrf_of(page.text)
     assert web.post(f"/account/submissions/{sub_id}/publish", data={"csrf": token}).status_code == 200
     tiny.rollback()
     assert tiny.get(Submission, sub_id).published  # type: ignore[union-attr]
-    assert '<span class="name">alpha</span>' in web.get("/leaderboards/odometry").text
+    assert f'<a class="name" href="/submissions/{sub_id}">alpha</a>' in web.get("/leaderboards/odometry").text
     web.post(f"/account/submissions/{sub_id}/unpublish", data={"csrf": token})
-    assert '<span class="name">alpha</span>' not in web.get("/leaderboards/odometry").text
+    assert (
+        f'<a class="name" href="/submissions/{sub_id}">alpha</a>'
+        not in web.get("/leaderboards/odometry").text
+    )
     withdrawn = web.post(f"/account/submissions/{sub_id}/withdraw", data={"csrf": token})
     assert withdrawn.status_code == 200, withdrawn.text
     tiny.rollback()

@@ -16,7 +16,7 @@ XSS = "<script>alert(1)</script>"
 
 
 def _methods_in_order(html: str) -> list[str]:
-    return re.findall(r'<span class="name">([^<]*)</span>', html)
+    return re.findall(r'<a class="name" href="/submissions/\d+">([^<]*)</a>', html)
 
 
 @pytest.mark.parametrize(

@@ -1,0 +1,133 @@
+"""The upload form `/submit` and the submission page `/submissions/{id}`.
+
+The form calls the same service as `POST /api/v1/submissions`; a refused upload (bad archive, quota)
+is the same error, shown as a page with the message naming the file and line. The submission page
+reloads itself every few seconds (`<meta http-equiv="refresh">`, so without JavaScript too) until
+the submission reaches a final state. A private submission is a 404 for anyone but its owner and
+admins, exactly as in the API (`get_visible`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Form, Request, UploadFile
+from fastapi.responses import HTMLResponse, Response
+
+from app.benchmarks.endpoints import read_benchmark
+from app.core.deps import EntityId, SessionDep, SettingsDep, TasksDep
+from app.leaderboard.service import SESSION_COLUMNS, Column
+from app.pages.web import CsrfChecked, PageUser, WebSessionDep, redirect, render
+from app.submissions import service as submissions
+from app.submissions.endpoints import list_my_methods, submission_read
+from app.submissions.schemas import SubmissionCreate
+
+router = APIRouter(include_in_schema=False)
+
+FORMATS = ("tum", "kitti", "euroc", "drive")
+FINAL_STATUSES = frozenset({"scored", "rejected", "failed", "cancelled", "withdrawn"})
+REFRESH_S = 3
+
+
+@router.get("/submit", response_class=HTMLResponse)
+def submit_form(request: Request, db: SessionDep, user: PageUser, _: WebSessionDep) -> Response:
+    """The form, with what is left of the quota on each track and when it resets."""
+    if user is None:
+        return redirect(request, "/account/login?next=/submit")
+    benchmark = read_benchmark(db)
+    quotas = {t.name: submissions.quota_for(db, user, t.name) for t in benchmark.tracks}
+    return render(
+        request,
+        "submit.html",
+        {
+            "tracks": benchmark.tracks,
+            "quotas": quotas,
+            "methods": list_my_methods(db, user),
+            "formats": FORMATS,
+            "gt_version": benchmark.gt_version,
+        },
+        user=user,
+    )
+
+
+@router.post("/submit", dependencies=[CsrfChecked])
+def submit(
+    request: Request,
+    db: SessionDep,
+    tasks: TasksDep,
+    settings: SettingsDep,
+    user: PageUser,
+    file: UploadFile,
+    track: Annotated[str, Form()],
+    method_name: Annotated[str, Form()],
+    format: Annotated[str, Form()] = "tum",
+    setting: Annotated[str, Form()] = "",
+    runtime_s: Annotated[str, Form()] = "",
+    hardware: Annotated[str, Form()] = "",
+    description: Annotated[str, Form()] = "",
+    anonymous: Annotated[bool, Form()] = False,
+) -> Response:
+    if user is None:
+        return redirect(request, "/account/login?next=/submit")
+    # An empty number field arrives as "": no runtime given (pydantic refuses anything else).
+    form = SubmissionCreate(
+        track=track,
+        method_name=method_name.strip(),
+        format=format,
+        description=description,
+        setting=setting.strip(),
+        runtime_s=runtime_s.strip() or None,
+        hardware=hardware.strip(),
+        anonymous=anonymous,
+    )
+    created = submissions.create_submission(
+        db, tasks, settings, user, form, file.file, file.filename or "upload"
+    )
+    return redirect(request, f"/submissions/{created.submission.id}")
+
+
+@router.get("/submissions/{submission_id}", response_class=HTMLResponse)
+def submission_page(
+    request: Request, submission_id: EntityId, db: SessionDep, user: PageUser, _: WebSessionDep
+) -> HTMLResponse:
+    """Status until scored (refreshing), then the results per session and the history of versions."""
+    view = submission_read(db, submissions.get_visible(db, submission_id, user), user)
+    final = view.status in FINAL_STATUSES
+    columns, rows = session_table(view.results.sessions if view.results else {})
+    return render(
+        request,
+        "submission.html",
+        {
+            "s": view,
+            "refresh_s": None if final else REFRESH_S,
+            "columns": columns,
+            "rows": rows,
+            "mine": user is not None and (user.is_admin or view.owner == user.name),
+        },
+        user=user,
+    )
+
+
+def _walk(metrics: Mapping[str, Any], path: tuple[str, ...]) -> Any:
+    node: Any = metrics
+    for key in path:
+        node = node.get(key) if isinstance(node, Mapping) else None
+    return node
+
+
+def session_table(
+    sessions: Mapping[str, Mapping[str, Any]],
+) -> tuple[list[Column], list[tuple[str, Mapping[str, Any], list[Any]]]]:
+    """The per-session columns that have a value in some session, and (session, result, values) rows."""
+    known: dict[str, tuple[Column, tuple[str, ...]]] = {}
+    for columns in SESSION_COLUMNS.values():
+        for column, path in columns:
+            known.setdefault(column.key, (column, path))
+    present = [
+        (column, path)
+        for column, path in known.values()
+        if any(_walk(result, path) is not None for result in sessions.values())
+    ]
+    rows = [(name, result, [_walk(result, path) for _, path in present]) for name, result in sessions.items()]
+    return [column for column, _ in present], rows
