@@ -102,6 +102,7 @@ def submission_page(
             "s": view,
             "refresh_s": None if final else REFRESH_S,
             "columns": columns,
+            "gt_version": view.results.gt_version if view.results else None,
             "rows": rows,
             "mine": user is not None and (user.is_admin or view.owner == user.name),
         },

@@ -244,3 +244,48 @@ def test_register_log_in_browse_sort_filter_and_log_out(site: Stack, browser: An
         assert errors == []
     finally:
         context.close()
+
+
+@pytest.mark.services
+def test_upload_through_the_form_watch_it_scored_publish_and_see_it_ranked(site: Stack, browser: Any) -> None:
+    from playwright.sync_api import expect
+
+    site.start_worker("pages-worker@e2e")
+    context = _context(browser, LAPTOP)
+    try:
+        page = context.new_page()
+        errors = _watch(page)
+        page.goto(site.url + "/account/login?next=/submit")
+        page.get_by_label("User name or e-mail").fill("alice")
+        page.get_by_label("Password").fill("correct horse battery staple")
+        page.get_by_role("button", name="Log in").click()
+        page.wait_for_url(re.compile(r"/submit$"))
+        _check_accessibility(page)
+        _shoot(page, "submit", "laptop")
+
+        page.get_by_label("Track", exact=True).select_option("odometry")
+        page.locator("#method_name").fill("FormVO")
+        page.locator("#setting").fill("mono")
+        page.get_by_label("Runtime per frame in seconds").fill("0.03")
+        archive = trajectory_archive(TEST_SESSIONS, scale=1.0005)
+        page.get_by_label("Results file").set_input_files(
+            files=[{"name": "results.zip", "mimeType": "application/zip", "buffer": archive}]
+        )
+        page.get_by_role("button", name="Upload").click()
+        page.wait_for_url(re.compile(r"/submissions/\d+$"))
+        # The page reloads itself (meta refresh) until the worker has scored the upload.
+        expect(page.locator("#status")).to_have_text("scored", timeout=120_000)
+        assert page.locator('meta[http-equiv="refresh"]').count() == 0
+        _check_accessibility(page)
+        _shoot(page, "submission", "laptop")
+
+        page.get_by_role("button", name="Publish").click()
+        page.wait_for_url(re.compile(r"/account$"))
+        page.goto(site.url + "/leaderboards/odometry")
+        assert _methods(page)[0] == "FormVO"  # the most accurate estimate ranks first
+        page.set_viewport_size(PHONE)
+        page.goto(site.url + "/submit")
+        _shoot(page, "submit", "phone")
+        assert errors == []
+    finally:
+        context.close()

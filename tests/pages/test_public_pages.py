@@ -178,3 +178,17 @@ def test_leaderboard_page_queries_do_not_grow_with_the_entries(web: Any, tiny: S
     assert _methods_in_order(web.get("/leaderboards/odometry").text) == ["m1", "m2", "m3", "m4"]
     assert one > 0
     assert queries_for_board() == one
+
+
+def test_home_links_each_tracks_per_session_boards_and_they_answer(web: Any, tiny: Session) -> None:
+    alice = make_user(tiny, "alice")
+    scored(tiny, alice, "alpha")
+    html = web.get("/").text
+    links = re.findall(r'href="(/leaderboards/[a-z-]+/sessions/[^"]+)"', html)
+    assert len(links) == 3 * len(TEST_SESSIONS)
+    for link in links:
+        assert web.get(link).status_code == 200, link
+    session_board = web.get(f"/leaderboards/odometry/sessions/{TEST_SESSIONS[1]}").text
+    assert f"Session <code>{TEST_SESSIONS[1]}</code>" in session_board
+    assert _methods_in_order(session_board) == ["alpha"]
+    assert web.get("/leaderboards/odometry/sessions/B2_F1/nope").status_code == 404
