@@ -171,7 +171,6 @@ def create_token(
     created = accounts.create_token(
         db, user, name or "web", lifetime_days=lifetime_days or settings.token_lifetime_days
     )
-    db.flush()
     page = _tokens_page(request, db, user, created.plaintext)
     page.headers["Cache-Control"] = "no-store"
     return page

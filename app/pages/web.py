@@ -169,8 +169,10 @@ def render(
 ) -> HTMLResponse:
     """`template` rendered with `context` plus what the layout needs (user, CSRF token, versions)."""
     session = getattr(request.state, "web_session", None)
+    settings: Settings = request.app.state.settings
     full = {
         "user": user,
+        "registration_open": settings.registration_open,
         "csrf": session.csrf if isinstance(session, WebSession) else "",
         "scorer_version": SCORER_VERSION,
         "gt_version": None,

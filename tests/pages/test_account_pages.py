@@ -65,7 +65,7 @@ def test_registration_can_be_turned_off(api_settings: Any, broker: Any, tiny: Se
         page = web.get("/account/register")
         assert page.status_code == 403 and "registration is closed" in page.text
         login = web.get("/account/login")
-        assert 'href="/account/register">Register</a>.' not in login.text
+        assert 'href="/account/register"' not in login.text  # neither in the form nor the navigation
         refused = web.post("/account/register", data={"csrf": csrf_of(login.text), "name": "bob"})
         assert refused.status_code == 403
 
