@@ -73,11 +73,19 @@ class CsrfRefused(Forbidden):
 
 @dataclass
 class WebSession:
-    """The decoded session cookie; `changed` says the response must set it again."""
+    """The decoded session cookie. `changed`: the response must set it again; `fresh`: a visitor
+    without a (valid) cookie, who gets one only when a page shows them a form (`csrf_shown`), so
+    browsing the public pages sets no cookie at all."""
 
     user_id: int | None
     csrf: str
     changed: bool = False
+    fresh: bool = False
+    csrf_shown: bool = False
+
+    @property
+    def must_be_stored(self) -> bool:
+        return self.changed or (self.fresh and self.csrf_shown)
 
     def log_in(self, user: User) -> None:
         self.user_id = user.id
@@ -99,7 +107,7 @@ def get_web_session(request: Request, settings: SettingsDep) -> WebSession:
     cached = getattr(request.state, "web_session", None)
     if isinstance(cached, WebSession):
         return cached
-    session = WebSession(user_id=None, csrf=secrets.token_urlsafe(32), changed=True)
+    session = WebSession(user_id=None, csrf=secrets.token_urlsafe(32), fresh=True)
     raw = request.cookies.get(COOKIE_NAME)
     if raw:
         try:
@@ -143,7 +151,7 @@ CsrfChecked = Depends(check_csrf)
 def _finish(response: Response, request: Request) -> None:
     settings: Settings = request.app.state.settings
     session = getattr(request.state, "web_session", None)
-    if isinstance(session, WebSession) and session.changed:
+    if isinstance(session, WebSession) and session.must_be_stored:
         response.set_cookie(
             COOKIE_NAME,
             _serializer(settings).dumps({"uid": session.user_id, "csrf": session.csrf}),
@@ -156,6 +164,19 @@ def _finish(response: Response, request: Request) -> None:
     response.headers["Content-Security-Policy"] = CONTENT_SECURITY_POLICY
     response.headers.setdefault("X-Content-Type-Options", "nosniff")
     response.headers.setdefault("Referrer-Policy", "same-origin")
+
+
+class _CsrfField:
+    """The session's CSRF token for a template; rendering it marks the session to be stored."""
+
+    def __init__(self, session: WebSession) -> None:
+        self.session = session
+
+    def __html__(self) -> str:  # markupsafe calls this when the template prints the token
+        self.session.csrf_shown = True
+        return self.session.csrf
+
+    __str__ = __html__
 
 
 def render(
@@ -173,7 +194,7 @@ def render(
     full = {
         "user": user,
         "registration_open": settings.registration_open,
-        "csrf": session.csrf if isinstance(session, WebSession) else "",
+        "csrf": _CsrfField(session) if isinstance(session, WebSession) else "",
         "scorer_version": SCORER_VERSION,
         "gt_version": None,
         **(context or {}),

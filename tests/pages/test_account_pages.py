@@ -187,3 +187,13 @@ def test_account_pages_need_a_login(web: Any, tiny: Session) -> None:
     for path in ("/account", "/account/tokens"):
         response = web.get(path, follow_redirects=False)
         assert response.status_code == 303 and response.headers["location"] == f"/account/login?next={path}"
+
+
+def test_browsing_sets_no_cookie_until_a_form_is_shown(web: Any, tiny: Session) -> None:
+    for path in ("/", "/leaderboards/odometry", "/metrics", "/status", "/no/such/page"):
+        assert "set-cookie" not in web.get(path).headers, path
+    login = web.get("/account/login")
+    assert login.headers["set-cookie"].startswith(f"{COOKIE_NAME}=")
+    # The cookie's token is the one in the form, and it stays the same on the next form.
+    assert csrf_of(web.get("/account/register").text) == csrf_of(login.text)
+    assert "set-cookie" not in web.get("/account/register").headers
