@@ -3,6 +3,10 @@
 The service ranks (DESIGN §5); a page may show the same entries ordered by another column. Ranks
 stay the service's, so "sorted by runtime" still shows where each entry stands. Entries without a
 value sort last in either order.
+
+This works on the whole board the service returns. Once the service pages the board itself
+(`limit`/`offset`), sorting by another column belongs in its query: then the page handler passes
+`sort`/`order`/`page` through and shows the result as it comes.
 """
 
 from __future__ import annotations

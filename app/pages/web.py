@@ -46,14 +46,19 @@ CONTENT_SECURITY_POLICY = (
 
 
 def fmt_number(value: float) -> str:
-    """A metric for a table: 4 significant digits, integers as integers, no exponent below 1e6."""
+    """A metric for a table: 4 significant digits (one decimal from 1000 up), integers as they are,
+    an exponent only below 0.001 or from a million up."""
     if isinstance(value, int):
         return str(value)
     if value != value:  # NaN
         return "NaN"
-    if value != 0 and (abs(value) >= 1e6 or abs(value) < 1e-3):
+    if value == 0:
+        return "0"
+    if abs(value) < 1e-3 or abs(value) >= 1e6:
         return f"{value:.3e}"
-    return f"{value:.4g}" if abs(value) >= 1 else f"{value:.4f}".rstrip("0").rstrip(".")
+    if abs(value) >= 1000:
+        return f"{value:.1f}"
+    return f"{value:.4g}"
 
 
 def _static_version() -> str:
