@@ -195,3 +195,37 @@ def test_home_links_each_tracks_per_session_boards_and_they_answer(web: Any, tin
     assert f"Session <code>{TEST_SESSIONS[1]}</code>" in session_board
     assert _methods_in_order(session_board) == ["alpha"]
     assert web.get("/leaderboards/odometry/sessions/B2_F1/nope").status_code == 404
+
+
+def test_an_incomplete_entry_is_marked_and_ranked_below_and_its_session_row_says_why(
+    web: Any, tiny: Session
+) -> None:
+    from app.benchmarks.naming import session_to_filename
+    from app.submissions.scoring import score_submission
+    from tests.service_helpers import estimate_text, submit, zip_archive
+
+    alice = make_user(tiny, "alice")
+    # The second session's timestamps are shifted away from the ground truth's: it cannot be scored.
+    shifted = "\n".join(
+        f"{float(p[0]) + 500.0!r} {' '.join(p[1:])}"
+        for p in (line.split() for line in estimate_text(2).splitlines())
+    )
+    archive = zip_archive(
+        {
+            session_to_filename(TEST_SESSIONS[0]): estimate_text(1, scale=1.0001),
+            session_to_filename(TEST_SESSIONS[1]): shifted,
+        }
+    )
+    partial = submit(tiny, alice, archive, method="partial")
+    assert score_submission(tiny, partial.id, worker_id="w").action == "scored"
+    partial.published = True
+    tiny.commit()
+    scored(tiny, alice, "whole")
+    html = web.get("/leaderboards/odometry").text
+    assert _methods_in_order(html) == ["whole", "partial"]
+    assert html.count('<tr class="incomplete">') == 1
+    assert (
+        '<span class="badge incomplete" title="some sessions could not be scored">incomplete</span>' in html
+    )
+    page = web.get(f"/submissions/{partial.id}").text
+    assert "<td>no</td>" in page  # the session that could not be scored

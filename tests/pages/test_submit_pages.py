@@ -121,3 +121,13 @@ def test_a_broken_archive_is_refused_at_once_with_an_html_error(web: Any, tiny: 
     parse_strict(response.text)
     bad_runtime = _upload(web, trajectory_archive(), runtime_s="fast")
     assert bad_runtime.status_code == 422 and "runtime_s" in bad_runtime.text
+
+
+def test_a_form_without_a_file_is_a_422_page_naming_the_field(web: Any, tiny: Session) -> None:
+    make_user(tiny, "alice")
+    log_in(web)
+    token = csrf_of(web.get("/submit").text)
+    response = web.post("/submit", data={"csrf": token, "track": "odometry", "method_name": "m1"})
+    assert response.status_code == 422 and response.headers["content-type"].startswith("text/html")
+    assert "file: Field required" in response.text
+    parse_strict(response.text)
