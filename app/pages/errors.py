@@ -34,8 +34,12 @@ TITLES = {
 }
 
 
+MACHINE_PREFIXES = ("/api/", "/static/", "/-/")
+"""Paths for programs (the JSON API, files, operations endpoints such as `/-/metrics`): JSON errors."""
+
+
 def is_browser_path(path: str) -> bool:
-    return not path.startswith(("/api/", "/static/")) and path != "/api"
+    return not path.startswith(MACHINE_PREFIXES) and path != "/api"
 
 
 def _retry_text(seconds: str | None) -> str | None:

@@ -131,6 +131,7 @@ def test_unknown_pages_are_html_404_and_the_api_keeps_json(web: Any, tiny: Sessi
     assert api.status_code == 404 and api.json()["error"] == "track_not_found"
     assert web.get("/api/v1/nothing").json() == {"error": "not_found", "detail": "Not Found"}
     assert web.get("/no/such/page").status_code == 404
+    assert web.get("/-/nothing").json() == {"error": "not_found", "detail": "Not Found"}
     wrong_method = web.delete("/status")
     assert wrong_method.status_code == 405 and wrong_method.headers["content-type"].startswith("text/html")
     assert web.delete("/api/v1/benchmark").json()["error"] == "method_not_allowed"
