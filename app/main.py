@@ -204,10 +204,13 @@ def create_app(
         app.include_router(router, prefix=API_PREFIX)
     install_error_handlers(app)
     install_api_docs(app)
+    from app.pages import install_pages
+
+    install_pages(app)
     app.add_middleware(
         RequestGuards,
         upload_limit_bytes=settings.max_upload_bytes,
-        upload_prefixes=(f"{API_PREFIX}/submissions",),
+        upload_prefixes=(f"{API_PREFIX}/submissions", "/submit"),
     )
     app.include_router(metrics_router())
     app.add_middleware(SecurityHeaders, docs_paths=("/api/docs", "/api/redoc"))

@@ -117,17 +117,22 @@ def get_db(request: Request, _slot: DbSlotDep) -> Iterator[Session]:
         db.close()
 
 
+def apply_audit(db: Session, audit: list[object]) -> None:
+    """Write an error's audit items with `db`: each an ORM row to add, or a callable that writes
+    with the session (an upsert of a counter). Does not commit."""
+    for item in audit:
+        if callable(item):
+            item(db)
+        else:
+            db.add(item)
+
+
 def _persist_audit(db: Session, exc: HTTPError) -> None:
     """Store an expected error's audit rows in a transaction of their own (best effort)."""
     if not exc.audit:
         return
     try:
-        for item in exc.audit:
-            # An ORM row to add, or a callable that writes with the session (an upsert of a counter).
-            if callable(item):
-                item(db)
-            else:
-                db.add(item)
+        apply_audit(db, exc.audit)
         db.commit()
     except Exception:
         db.rollback()

@@ -173,6 +173,7 @@ class SubmissionSummaryView:
 
     id: int
     status: str
+    error: str | None
     track: str
     method_id: int
     method_name: str
@@ -193,6 +194,7 @@ def my_submissions(db: Session, user: User, *, track: str | None = None) -> tupl
         SubmissionSummaryView(
             id=submission.id,
             status=submission.status,
+            error=submission.error,
             track=track_name,
             method_id=submission.method_id,
             method_name=method_name,
