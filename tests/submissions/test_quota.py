@@ -18,7 +18,7 @@ from app.core.settings import Settings
 from app.models import Submission, SubmissionStatus, Track, utcnow
 from app.submissions.exceptions import QuotaExceeded
 from app.submissions.schemas import SubmissionCreate
-from app.submissions.service import create_submission, quota_for
+from app.submissions.service import create_submission, quota_for, withdraw
 from tests.service_helpers import load_tiny, make_user, submit, trajectory_archive
 
 
@@ -67,7 +67,10 @@ def test_minimum_gap_between_submissions(tiny: Session) -> None:
     assert 598 <= info.value.retry_after_s <= 600
     db.execute(update(Submission).values(created_at=last.created_at - timedelta(seconds=601)))
     db.commit()
-    submit(db, user, trajectory_archive())
+    assert quota_for(db, user, "odometry").allowed_now
+    after_gap = submit(db, user, trajectory_archive())
+    assert after_gap.status == SubmissionStatus.QUEUED
+    assert db.scalar(select(func.count()).select_from(Submission)) == 2
 
 
 def test_failed_and_cancelled_submissions_do_not_count_but_rejected_ones_have_their_own_quota(
@@ -77,11 +80,14 @@ def test_failed_and_cancelled_submissions_do_not_count_but_rejected_ones_have_th
     _set_rules(db, max_per_day=1, max_rejected_per_day=1, min_gap_s=None)
     user = make_user(db)
     first = submit(db, user, trajectory_archive())
-    db.execute(
-        update(Submission).where(Submission.id == first.id).values(status=SubmissionStatus.FAILED.value)
-    )
+    _fail(db, first.id)
+    assert quota_for(db, user, "odometry").remaining_day == 1  # a system fault is never the user's loss
+    taken_back = submit(db, user, trajectory_archive())
+    assert quota_for(db, user, "odometry").remaining_day == 0
+    assert withdraw(db, taken_back.id, user).status == SubmissionStatus.CANCELLED
     db.commit()
-    second = submit(db, user, trajectory_archive())  # a system fault is never the user's loss
+    assert quota_for(db, user, "odometry").remaining_day == 1  # cancelled while queued: not charged
+    second = submit(db, user, trajectory_archive())
     db.execute(
         update(Submission).where(Submission.id == second.id).values(status=SubmissionStatus.REJECTED.value)
     )
@@ -96,8 +102,9 @@ def test_admins_are_exempt_so_baselines_can_be_submitted(tiny: Session) -> None:
     db = tiny
     _set_rules(db, max_per_day=1, min_gap_s=3600.0)
     admin = make_user(db, "host", admin=True)
-    for i in range(3):
-        submit(db, admin, trajectory_archive(), method=f"baseline-{i}")
+    accepted = [submit(db, admin, trajectory_archive(), method=f"baseline-{i}") for i in range(3)]
+    assert [s.status for s in accepted] == [SubmissionStatus.QUEUED] * 3
+    assert db.scalar(select(func.count()).select_from(Submission)) == 3
 
 
 @pytest.mark.parametrize("n_threads", [8])
