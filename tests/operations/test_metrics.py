@@ -51,7 +51,12 @@ def test_requests_are_counted_by_route_template_and_unknown_paths_share_one_labe
 
 
 def test_the_metrics_path_leaves_slash_metrics_to_the_pages(client: Any) -> None:
-    assert client.get("/metrics").status_code == 404  # the metric-definitions page's path, not ours
+    # /metrics is the metric-definitions page (HTML); the Prometheus text lives at /-/metrics.
+    page = client.get("/metrics")
+    assert page.status_code == 200
+    assert page.headers["content-type"].startswith("text/html")
+    assert "# TYPE drivebench_" not in page.text
+    assert "# TYPE drivebench_" in client.get("/-/metrics").text
 
 
 def test_quota_refusals_and_login_throttling_are_counted_and_state_is_read_from_the_database(
