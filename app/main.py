@@ -30,6 +30,7 @@ from app.core.apidocs import install_api_docs
 from app.core.db import Database, is_database_busy
 from app.core.deps import request_slots
 from app.core.errors import HTTPError, UserError
+from app.core.http import MicroCache, PublicPageCache
 from app.core.http_guards import RequestGuards, SecurityHeaders
 from app.core.logs import configure_logging
 from app.core.observability import RequestObservability
@@ -194,6 +195,7 @@ def create_app(
     app.state.database = database
     app.state.queue = queue
     app.state.db_slots = request_slots(settings.db_pool_size)
+    app.state.public_cache = MicroCache(settings.public_cache_s)
 
     from app.accounts.endpoints import router as accounts
     from app.benchmarks.endpoints import router as benchmark
@@ -213,6 +215,12 @@ def create_app(
         upload_prefixes=(f"{API_PREFIX}/submissions", "/submit"),
     )
     app.include_router(metrics_router())
+    # Anonymous board pages rendered less than PUBLIC_CACHE_S ago are answered before routing.
+    app.add_middleware(
+        PublicPageCache,
+        cache=app.state.public_cache,
+        prefixes=(f"{API_PREFIX}/leaderboards/", f"{API_PREFIX}/benchmark", f"{API_PREFIX}/status"),
+    )
     app.add_middleware(SecurityHeaders, docs_paths=("/api/docs", "/api/redoc"))
     app.add_middleware(RequestObservability)  # outermost: ids, one log line and metrics per request
     return app

@@ -9,10 +9,15 @@ reader (a token: owners see their anonymous entries' names, `mine=true`) is `pri
 from __future__ import annotations
 
 import hashlib
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
 
 from fastapi import Request
 from fastapi.responses import Response
 from pydantic import BaseModel
+from starlette.types import ASGIApp, Receive, Scope, Send
 
 PUBLIC_MAX_AGE_S = 10
 VARY = "Authorization, Cookie"
@@ -32,10 +37,63 @@ def _matches(if_none_match: str, etag: str) -> bool:
     return False
 
 
-def cached_json(request: Request, payload: BaseModel, *, public: bool) -> Response:
-    """`payload` as JSON with an ETag; 304 when the client already has these bytes."""
+@dataclass(frozen=True)
+class Rendered:
+    body: bytes
+    etag: str
+
+
+class MicroCache:
+    """Rendered public responses kept for `ttl_s` seconds per key (path and query), at most
+    `max_entries` of them (the oldest go first). Thread-safe: sync endpoints run in threads."""
+
+    def __init__(self, ttl_s: float, max_entries: int = 512) -> None:
+        self.ttl_s = ttl_s
+        self.max_entries = max_entries
+        self._items: dict[str, tuple[float, Rendered]] = {}
+        self._lock = threading.Lock()
+
+    def get(self, key: str) -> Rendered | None:
+        if self.ttl_s <= 0:
+            return None
+        with self._lock:
+            item = self._items.get(key)
+        if item is None or time.monotonic() - item[0] > self.ttl_s:
+            return None
+        return item[1]
+
+    def put(self, key: str, rendered: Rendered) -> None:
+        if self.ttl_s <= 0:
+            return
+        with self._lock:
+            self._items.pop(key, None)
+            self._items[key] = (time.monotonic(), rendered)
+            while len(self._items) > self.max_entries:
+                self._items.pop(next(iter(self._items)))
+
+
+def render_json(payload: BaseModel) -> Rendered:
     body = payload.model_dump_json().encode()
-    etag = etag_of(body)
+    return Rendered(body, etag_of(body))
+
+
+def public_json(request: Request, render: Callable[[], BaseModel], *, public: bool) -> Response:
+    """`render()`'s JSON with an ETag; a public (anonymous) response comes from the process's
+    micro-cache (`app.state.public_cache`) when it was rendered less than `PUBLIC_CACHE_S` ago."""
+    cache: MicroCache = request.app.state.public_cache
+    key = f"{request.url.path}?{request.url.query}"
+    rendered = cache.get(key) if public else None
+    if rendered is None:
+        rendered = render_json(render())
+        if public:
+            cache.put(key, rendered)
+    return cached_json(request, rendered, public=public)
+
+
+def cached_json(request: Request, payload: BaseModel | Rendered, *, public: bool) -> Response:
+    """`payload` as JSON with an ETag; 304 when the client already has these bytes."""
+    rendered = payload if isinstance(payload, Rendered) else render_json(payload)
+    body, etag = rendered.body, rendered.etag
     headers = {
         "ETag": etag,
         "Cache-Control": f"public, max-age={PUBLIC_MAX_AGE_S}" if public else "private, no-cache",
@@ -44,3 +102,40 @@ def cached_json(request: Request, payload: BaseModel, *, public: bool) -> Respon
     if _matches(request.headers.get("if-none-match", ""), etag):
         return Response(status_code=304, headers=headers)
     return Response(body, media_type="application/json", headers=headers)
+
+
+class PublicPageCache:
+    """ASGI middleware answering anonymous GETs of cached public pages before routing: no database
+    slot, no session, no thread. Only what an endpoint put in the `MicroCache` under the same key
+    (path and query) within its TTL is served; a request with credentials (an `Authorization`
+    header or a cookie) always reaches its endpoint."""
+
+    def __init__(self, app: ASGIApp, *, cache: MicroCache, prefixes: tuple[str, ...]) -> None:
+        self.app = app
+        self.cache = cache
+        self.prefixes = prefixes
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http" or scope["method"] != "GET" or not scope["path"].startswith(self.prefixes):
+            await self.app(scope, receive, send)
+            return
+        headers = dict(scope.get("headers", []))
+        if b"authorization" in headers or b"cookie" in headers:
+            await self.app(scope, receive, send)
+            return
+        query = scope.get("query_string", b"").decode("latin-1")
+        rendered = self.cache.get(f"{scope['path']}?{query}")
+        if rendered is None:
+            await self.app(scope, receive, send)
+            return
+        response_headers = {
+            "ETag": rendered.etag,
+            "Cache-Control": f"public, max-age={PUBLIC_MAX_AGE_S}",
+            "Vary": VARY,
+        }
+        if _matches(headers.get(b"if-none-match", b"").decode("latin-1"), rendered.etag):
+            await Response(status_code=304, headers=response_headers)(scope, receive, send)
+            return
+        await Response(rendered.body, media_type="application/json", headers=response_headers)(
+            scope, receive, send
+        )

@@ -53,6 +53,10 @@ class Settings(BaseSettings):
     # plus the workers' (docs/operations.md).
     db_pool_size: int = Field(default=8, ge=1, le=64)
     db_wait_s: float = Field(default=15.0, gt=0)
+    # How long an API process reuses the rendered page of a public board for anonymous readers
+    # (a micro-cache: under load one render per second per page, the rest from memory); 0 turns it
+    # off. Anonymous responses say `max-age=10` anyway, so shared caches may keep them longer.
+    public_cache_s: float = Field(default=1.0, ge=0, le=60)
 
     # Uploads (DESIGN §6). Sizes in bytes.
     max_upload_bytes: int = Field(default=64 * 1024 * 1024, gt=0)

@@ -14,7 +14,7 @@ from fastapi.responses import Response, StreamingResponse
 from app.accounts.dependencies import OptionalUser
 from app.core.csv_cells import FormulaSafeWriter
 from app.core.deps import SessionDep, db_slot_context, get_database
-from app.core.http import cached_json
+from app.core.http import public_json
 from app.leaderboard import service
 from app.leaderboard.schemas import LeaderboardRead, SessionLeaderboardRead
 
@@ -43,10 +43,15 @@ def read_leaderboard(
 ) -> Response:
     """Published entries ranked per DESIGN §5 (complete first, ties to the earlier submission), one
     page at a time (`total` says how many there are). Answers `If-None-Match` with 304."""
-    board = service.leaderboard(
-        db, track, viewer=user, setting=setting, include_mine=mine, limit=limit, offset=offset
+    return public_json(
+        request,
+        lambda: LeaderboardRead.model_validate(
+            service.leaderboard(
+                db, track, viewer=user, setting=setting, include_mine=mine, limit=limit, offset=offset
+            )
+        ),
+        public=user is None and not mine,
     )
-    return cached_json(request, LeaderboardRead.model_validate(board), public=user is None)
 
 
 @router.get("/leaderboards/{track}/sessions/{session:path}", response_model=SessionLeaderboardRead)
@@ -60,8 +65,13 @@ def read_session_leaderboard(
     offset: Offset = 0,
 ) -> Response:
     """The track's published entries ranked on one session (e.g. `B2_F1/2018-10-12_07-05-30`)."""
-    board = service.session_leaderboard(db, track, session, viewer=user, limit=limit, offset=offset)
-    return cached_json(request, SessionLeaderboardRead.model_validate(board), public=user is None)
+    return public_json(
+        request,
+        lambda: SessionLeaderboardRead.model_validate(
+            service.session_leaderboard(db, track, session, viewer=user, limit=limit, offset=offset)
+        ),
+        public=user is None,
+    )
 
 
 def _csv_lines(rows: list[list[Any]]) -> str:

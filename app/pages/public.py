@@ -9,7 +9,7 @@ from fastapi import APIRouter, Query, Request
 from fastapi.responses import HTMLResponse
 from markdown_it import MarkdownIt
 
-from app.benchmarks.endpoints import read_benchmark
+from app.benchmarks.endpoints import benchmark_read
 from app.benchmarks.exceptions import NoBenchmark
 from app.core.deps import SessionDep, SettingsDep
 from app.leaderboard import service as leaderboards
@@ -29,7 +29,7 @@ METRIC_DOCS = (ROOT / "docs" / "metrics.md", ROOT / "docs" / "metrics-placerec.m
 def home(request: Request, db: SessionDep, user: PageUser, _: WebSessionDep) -> HTMLResponse:
     """What the benchmark is, its sessions (the paper's Table I), the tracks with their leaders."""
     try:
-        benchmark = read_benchmark(db)
+        benchmark = benchmark_read(db)
     except NoBenchmark:
         return render(request, "home.html", {"benchmark": None}, user=user)
     boards = {t.name: leaderboards.leaderboard(db, t.name, viewer=user) for t in benchmark.tracks}

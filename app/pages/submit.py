@@ -15,7 +15,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Form, Request, UploadFile
 from fastapi.responses import HTMLResponse, Response
 
-from app.benchmarks.endpoints import read_benchmark
+from app.benchmarks.endpoints import benchmark_read
 from app.benchmarks.metrics import SESSION_COLUMNS, Column
 from app.core.deps import EntityId, SessionDep, SettingsDep, TasksDep
 from app.pages.web import CsrfChecked, PageUser, WebSessionDep, redirect, render
@@ -36,7 +36,7 @@ def submit_form(request: Request, db: SessionDep, user: PageUser, _: WebSessionD
     """The form, with what is left of the quota on each track and when it resets."""
     if user is None:
         return redirect(request, "/account/login?next=/submit")
-    benchmark = read_benchmark(db)
+    benchmark = benchmark_read(db)
     quotas = {t.name: submissions.quota_for(db, user, t.name) for t in benchmark.tracks}
     return render(
         request,

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Form, Query, Response, UploadFile, status
+from fastapi import APIRouter, Form, Query, Request, Response, UploadFile, status
 
 from app.accounts.dependencies import AdminUser, CurrentUser, OptionalUser
 from app.core.deps import EntityId, SessionDep, SettingsDep, TasksDep
 from app.core.errors import Forbidden
+from app.core.http import public_json
 from app.submissions import service, views
 from app.submissions.quota import QuotaStatus
 from app.submissions.schemas import (
@@ -206,6 +207,11 @@ def rescore(body: RescoreRequest, db: SessionDep, tasks: TasksDep, admin: AdminU
 
 
 @router.get("/status", response_model=QueueStatusRead, tags=["health"])
-def read_status(db: SessionDep) -> QueueStatusRead:
-    """Queue depth per status and recent throughput (workers alive: see /health)."""
-    return QueueStatusRead.model_validate(views.queue_status(db), from_attributes=True)
+def read_status(request: Request, db: SessionDep) -> Response:
+    """Queue depth per status and recent throughput (workers alive: see /health); counts only, the
+    same for every reader."""
+    return public_json(
+        request,
+        lambda: QueueStatusRead.model_validate(views.queue_status(db), from_attributes=True),
+        public=True,
+    )

@@ -122,3 +122,37 @@ def test_requests_wait_a_bounded_time_for_a_database_slot_then_get_503(
         slots.release()
         assert client.get("/api/v1/leaderboards/odometry").status_code == 200
         slots.release()
+
+
+def test_anonymous_pages_come_from_the_micro_cache_for_its_ttl_readers_with_a_token_never(
+    api_settings: Any, broker: Any, db: Session, board: list[int]
+) -> None:
+    from fastapi.testclient import TestClient
+    from sqlalchemy import update
+
+    from app.main import create_app
+    from app.models import Submission
+
+    app = create_app(api_settings.model_copy(update={"public_cache_s": 60.0}))
+    headers = token_for(db, make_user(db, "reader"))
+    with TestClient(app, raise_server_exceptions=False) as client:
+        first = client.get("/api/v1/leaderboards/odometry", params={"limit": 3})
+        top = first.json()["entries"][0]["submission_id"]
+        db.execute(update(Submission).where(Submission.id == top).values(hidden=True))
+        db.commit()
+        again = client.get("/api/v1/leaderboards/odometry", params={"limit": 3})
+        assert again.headers["etag"] == first.headers["etag"]  # within the TTL: the same rendering
+        assert again.headers["x-content-type-options"] == "nosniff"  # still through the outer layers
+        revalidated = client.get(
+            "/api/v1/leaderboards/odometry",
+            params={"limit": 3},
+            headers={"If-None-Match": first.headers["etag"]},
+        )
+        assert revalidated.status_code == 304
+        other_page = client.get("/api/v1/leaderboards/odometry", params={"limit": 4})
+        assert top not in [e["submission_id"] for e in other_page.json()["entries"]]  # its own key
+        with_token = client.get("/api/v1/leaderboards/odometry", params={"limit": 3}, headers=headers)
+        assert top not in [e["submission_id"] for e in with_token.json()["entries"]]
+        app.state.public_cache.ttl_s = 0.0
+        fresh = client.get("/api/v1/leaderboards/odometry", params={"limit": 3})
+        assert top not in [e["submission_id"] for e in fresh.json()["entries"]]
