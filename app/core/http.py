@@ -45,31 +45,65 @@ class Rendered:
 
 class MicroCache:
     """Rendered public responses kept for `ttl_s` seconds per key (path and query), at most
-    `max_entries` of them (the oldest go first). Thread-safe: sync endpoints run in threads."""
+    `max_entries` of them (the oldest go first). Thread-safe: sync endpoints run in threads.
+
+    Single flight: when an entry expires, the first reader renders it again while the others keep
+    getting the previous rendering (for at most `STALE_S` more), so an expiry under load costs one
+    render, not one per waiting client."""
+
+    STALE_S = 5.0
 
     def __init__(self, ttl_s: float, max_entries: int = 512) -> None:
         self.ttl_s = ttl_s
         self.max_entries = max_entries
         self._items: dict[str, tuple[float, Rendered]] = {}
+        self._refreshing: set[str] = set()
         self._lock = threading.Lock()
 
     def get(self, key: str) -> Rendered | None:
+        """The rendering to serve, or None: the caller renders (and `put`s) it."""
         if self.ttl_s <= 0:
             return None
+        now = time.monotonic()
         with self._lock:
             item = self._items.get(key)
-        if item is None or time.monotonic() - item[0] > self.ttl_s:
+            if item is None:
+                return None
+            age = now - item[0]
+            if age <= self.ttl_s:
+                return item[1]
+            if age <= self.ttl_s + self.STALE_S:
+                if key in self._refreshing:
+                    return item[1]  # someone is rendering it again: the previous one meanwhile
+                self._refreshing.add(key)
             return None
-        return item[1]
+
+    def peek(self, key: str) -> Rendered | None:
+        """Like `get`, but never makes the caller the one to render (for the middleware, which
+        cannot render: its miss goes on to the endpoint, whose `get` takes the refresh)."""
+        if self.ttl_s <= 0:
+            return None
+        now = time.monotonic()
+        with self._lock:
+            item = self._items.get(key)
+            if item is None:
+                return None
+            age = now - item[0]
+            if age <= self.ttl_s or (age <= self.ttl_s + self.STALE_S and key in self._refreshing):
+                return item[1]
+            return None
 
     def put(self, key: str, rendered: Rendered) -> None:
         if self.ttl_s <= 0:
             return
         with self._lock:
+            self._refreshing.discard(key)
             self._items.pop(key, None)
             self._items[key] = (time.monotonic(), rendered)
             while len(self._items) > self.max_entries:
-                self._items.pop(next(iter(self._items)))
+                oldest = next(iter(self._items))
+                self._items.pop(oldest)
+                self._refreshing.discard(oldest)
 
 
 def render_json(payload: BaseModel) -> Rendered:
@@ -124,7 +158,7 @@ class PublicPageCache:
             await self.app(scope, receive, send)
             return
         query = scope.get("query_string", b"").decode("latin-1")
-        rendered = self.cache.get(f"{scope['path']}?{query}")
+        rendered = self.cache.peek(f"{scope['path']}?{query}")
         if rendered is None:
             await self.app(scope, receive, send)
             return

@@ -1,0 +1,42 @@
+"""The read path's micro-cache: fresh within its TTL, one refresh at a time after it, off at 0."""
+
+from __future__ import annotations
+
+import time
+
+from app.core.http import MicroCache, Rendered
+
+
+def test_a_fresh_entry_is_served_and_an_expired_one_is_rendered_again_by_one_reader() -> None:
+    cache = MicroCache(ttl_s=0.05)
+    old = Rendered(b"old", '"1"')
+    assert cache.get("k") is None
+    cache.put("k", old)
+    assert cache.get("k") is old
+    time.sleep(0.06)
+    assert cache.peek("k") is None  # a peek never takes the refresh ...
+    assert cache.get("k") is None  # the first reader after the TTL renders it again ...
+    assert cache.peek("k") is old
+    assert cache.get("k") is old  # ... the others meanwhile get the previous rendering
+    new = Rendered(b"new", '"2"')
+    cache.put("k", new)
+    assert cache.get("k") is new
+
+
+def test_an_entry_past_the_stale_window_is_never_served() -> None:
+    cache = MicroCache(ttl_s=0.01)
+    cache.STALE_S = 0.02
+    cache.put("k", Rendered(b"old", '"1"'))
+    time.sleep(0.05)
+    assert cache.get("k") is None
+    assert cache.get("k") is None
+
+
+def test_ttl_zero_turns_the_cache_off_and_the_oldest_entries_go_first() -> None:
+    off = MicroCache(ttl_s=0)
+    off.put("k", Rendered(b"x", '"1"'))
+    assert off.get("k") is None
+    small = MicroCache(ttl_s=60, max_entries=2)
+    for key in ("a", "b", "c"):
+        small.put(key, Rendered(key.encode(), f'"{key}"'))
+    assert [small.get(k) is not None for k in ("a", "b", "c")] == [False, True, True]
