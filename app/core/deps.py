@@ -113,6 +113,12 @@ def get_db(request: Request, _slot: DbSlotDep) -> Iterator[Session]:
         raise
     else:
         tasks.flush(get_queue(request))
+        if request.method not in SAFE_METHODS:
+            # A change committed through this process shows on its next read at once (other
+            # processes' micro-caches catch up within PUBLIC_CACHE_S).
+            cache = getattr(request.app.state, "public_cache", None)
+            if cache is not None:
+                cache.clear()
     finally:
         db.close()
 

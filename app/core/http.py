@@ -93,6 +93,12 @@ class MicroCache:
                 return item[1]
             return None
 
+    def clear(self) -> None:
+        """Forget every rendering (after this process committed a change: read your writes)."""
+        with self._lock:
+            self._items.clear()
+            self._refreshing.clear()
+
     def put(self, key: str, rendered: Rendered) -> None:
         if self.ttl_s <= 0:
             return

@@ -151,6 +151,10 @@ def test_anonymous_pages_come_from_the_micro_cache_for_its_ttl_readers_with_a_to
         assert revalidated.status_code == 304
         other_page = client.get("/api/v1/leaderboards/odometry", params={"limit": 4})
         assert top not in [e["submission_id"] for e in other_page.json()["entries"]]  # its own key
+        # A change committed through this process clears its renderings (read your writes).
+        client.post("/api/v1/tokens", json={"name": "t2", "login": "reader", "password": "password-123"})
+        after_write = client.get("/api/v1/leaderboards/odometry", params={"limit": 3})
+        assert top not in [e["submission_id"] for e in after_write.json()["entries"]]
         with_token = client.get("/api/v1/leaderboards/odometry", params={"limit": 3}, headers=headers)
         assert top not in [e["submission_id"] for e in with_token.json()["entries"]]
         app.state.public_cache.ttl_s = 0.0
