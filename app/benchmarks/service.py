@@ -21,7 +21,7 @@ from app.benchmarks.errors import BenchmarkError
 from app.benchmarks.exceptions import NoBenchmark, TrackNotFound
 from app.benchmarks.folder import BenchmarkFolder
 from app.benchmarks.repository import BenchmarkRepository
-from app.benchmarks.spec import BenchmarkSpec, RulesSpec, TrackKind, TrackSpec
+from app.benchmarks.spec import BenchmarkSpec, RulesSpec, SessionSpec, TrackKind, TrackSpec
 from app.core import storage
 from app.models import (
     Benchmark,
@@ -262,6 +262,16 @@ def track_rules(track: Track) -> RulesSpec:
     (`BenchmarkSpec.rules_for`). The one way to read a loaded track's rules; the quota columns on
     `Track` are copies of the same values for the quota's queries."""
     return RulesSpec.model_validate(track.spec.get("rules") or {})
+
+
+def shows_groundtruth(session: BenchmarkSession) -> bool:
+    """Whether figures may draw this session's ground truth (`SessionSpec.shows_groundtruth`, from
+    the session's benchmark.yaml entry as loaded). A row whose entry no longer validates is treated
+    as hidden: the safe answer."""
+    try:
+        return SessionSpec.model_validate(session.facts).shows_groundtruth
+    except ValueError:
+        return False
 
 
 def load_groundtruth(db: Session, gt_version_id: int, session_id: int) -> Trajectory:

@@ -203,7 +203,27 @@ class SessionResult(Base):
     error: Mapped[str | None] = mapped_column(Text)
     metrics: Mapped[dict[str, Any]] = mapped_column(JSON)
     series_file_id: Mapped[int | None] = mapped_column(ForeignKey("stored_files.id"))
-    plot_file_id: Mapped[int | None] = mapped_column(ForeignKey("stored_files.id"))
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class ResultFigure(Base):
+    """One PNG figure of one session result (`app.plots.inputs.FigureName`), drawn by the worker
+    after scoring. It belongs to the result row, so it carries that row's ground-truth and scorer
+    versions: a re-score for other versions draws new figures and leaves these with the old rows."""
+
+    __tablename__ = "result_figures"
+    __table_args__ = (UniqueConstraint("session_result_id", "name"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    session_result_id: Mapped[int] = mapped_column(
+        ForeignKey("session_results.id", ondelete="CASCADE"), index=True
+    )
+    name: Mapped[str] = mapped_column(String(32))
+    file_id: Mapped[int] = mapped_column(ForeignKey("stored_files.id"))
+    width_px: Mapped[int] = mapped_column(Integer)
+    height_px: Mapped[int] = mapped_column(Integer)
+    size_bytes: Mapped[int] = mapped_column(Integer)
+    sha256: Mapped[str] = mapped_column(String(64))
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
 
 

@@ -1,9 +1,10 @@
-"""Trajectory figures (DESIGN.md §7): the top-down view of the aligned estimate over the reference
-with the translation error along the reference path, and drift per segment length."""
+"""The CLI's trajectory figures (`drivebench evaluate --plot`): the top-down view of the aligned
+estimate over the reference beside the translation error along the path, and drift per segment
+length. Drawn with the same axes code as the stored figures (`app.plots.figures`); the CLI's
+reference is the user's own, so nothing here is subject to the ground-truth policy."""
 
 from __future__ import annotations
 
-import io
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -11,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from app.plots.figures import decimate, new_figure, plot_drift, plot_error, plot_overlay, png_bytes
 from app.scoring.types import FloatArray
 
 if TYPE_CHECKING:
@@ -24,9 +26,7 @@ MAX_PLOT_POINTS = 20_000
 
 
 def _decimate(n: int) -> NDArray[np.intp]:
-    if n <= MAX_PLOT_POINTS:
-        return np.arange(n, dtype=np.intp)
-    return np.unique(np.linspace(0, n - 1, MAX_PLOT_POINTS).round().astype(np.intp))
+    return decimate(n, MAX_PLOT_POINTS)
 
 
 def trajectory_figure(
@@ -44,39 +44,17 @@ def trajectory_figure(
     Inputs: (N, 2) or (N, 3) positions (only x, y drawn), (N,) distances and errors.
     Uses matplotlib's object API with the Agg canvas, so no global backend is touched.
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    keep = _decimate(ref_xy.shape[0])
-    fig = Figure(figsize=(11.0, 4.8), dpi=100, layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = new_figure((11.0, 4.8))
     top, err = fig.subplots(1, 2, width_ratios=(1.0, 1.25))
-    top.plot(ref_xy[keep, 0], ref_xy[keep, 1], color="0.25", lw=1.4, label="reference")
-    top.plot(est_xy[keep, 0], est_xy[keep, 1], color="tab:red", lw=1.0, label="estimate (aligned)")
-    if keep.size:
-        top.plot(ref_xy[0, 0], ref_xy[0, 1], "o", color="0.25", ms=5, label="start")
-    top.set_aspect("equal", adjustable="datalim")
-    top.set_xlabel("x (m)")
-    top.set_ylabel("y (m)")
-    top.set_title("top-down view")
-    top.grid(True, lw=0.3)
-    top.legend(loc="best", fontsize="small")
-
-    err.plot(distance_m[keep], error_m[keep], color="tab:blue", lw=0.9)
-    err.set_xlabel("distance along reference (m)")
-    err.set_ylabel("translation error (m)")
-    err.set_title("ATE along the path" + (f"  ({subtitle})" if subtitle else ""))
-    err.set_ylim(bottom=0.0)
-    err.grid(True, lw=0.3)
+    plot_overlay(top, ref_xy, est_xy, MAX_PLOT_POINTS)
+    plot_error(err, distance_m, error_m, MAX_PLOT_POINTS, subtitle)
     if title:
         fig.suptitle(title)
     return fig
 
 
 def figure_bytes(fig: Figure, fmt: str = "png") -> bytes:
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format=fmt)
-    return buffer.getvalue()
+    return png_bytes(fig, fmt)
 
 
 def evaluation_figure(evaluation: TrajectoryEvaluation, title: str = "") -> Figure:
@@ -88,7 +66,7 @@ def evaluation_figure(evaluation: TrajectoryEvaluation, title: str = "") -> Figu
 
 
 def render_evaluation_png(evaluation: TrajectoryEvaluation, title: str = "") -> bytes:
-    """PNG bytes of `evaluation_figure` (for storing with a result)."""
+    """PNG bytes of `evaluation_figure`."""
     return figure_bytes(evaluation_figure(evaluation, title))
 
 
@@ -97,31 +75,21 @@ def drift_figure(drift: Mapping[str, Any] | Sequence[Mapping[str, Any]], *, titl
     `drivebench evaluate --json` output (or of a pooled aggregate), or from a list of such objects
     (one bar group per entry, e.g. several methods or sequences; labels from an optional "label").
     Lengths without a segment are left empty."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    entries = [drift] if isinstance(drift, Mapping) else list(drift)
+    lengths = sorted({float(e["length_m"]) for d in entries for e in d["per_length"]})
 
-    series = [drift] if isinstance(drift, Mapping) else list(drift)
-    lengths = sorted({float(e["length_m"]) for d in series for e in d["per_length"]})
-    fig = Figure(figsize=(9.0, 3.6), dpi=100, layout="constrained")
-    FigureCanvasAgg(fig)
-    t_ax, r_ax = fig.subplots(1, 2)
-    width = 0.8 / max(len(series), 1)
-    x = np.arange(len(lengths), dtype=float)
-    for k, d in enumerate(series):
+    def values(d: Mapping[str, Any], key: str) -> FloatArray:
         by_length = {float(e["length_m"]): e for e in d["per_length"]}
-        t = [by_length.get(length, {}).get("t_err_pct") for length in lengths]
-        r = [by_length.get(length, {}).get("r_err_deg_per_m") for length in lengths]
-        offset = (k - (len(series) - 1) / 2) * width
-        label = str(d.get("label", "")) or None
-        t_ax.bar(x + offset, [np.nan if v is None else v for v in t], width, label=label)
-        r_ax.bar(x + offset, [np.nan if v is None else v for v in r], width, label=label)
-    for ax, ylabel in ((t_ax, "translation drift t_err (%)"), (r_ax, "rotation drift r_err (deg/m)")):
-        ax.set_xticks(x, [f"{length:g}" for length in lengths])
-        ax.set_xlabel("segment length (m)")
-        ax.set_ylabel(ylabel)
-        ax.grid(True, axis="y", lw=0.3)
-    if len(series) > 1 and any("label" in d for d in series):
-        t_ax.legend(fontsize="small")
+        cells = [by_length.get(length, {}).get(key) for length in lengths]
+        return np.array([np.nan if v is None else float(v) for v in cells], dtype=np.float64)
+
+    fig = new_figure((9.0, 3.6))
+    t_ax, r_ax = fig.subplots(1, 2)
+    series = [
+        (str(d.get("label", "")) or None, values(d, "t_err_pct"), values(d, "r_err_deg_per_m"))
+        for d in entries
+    ]
+    plot_drift(t_ax, r_ax, lengths, series)
     if title:
         fig.suptitle(title)
     return fig

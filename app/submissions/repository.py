@@ -6,7 +6,7 @@ from collections.abc import Sequence
 from datetime import datetime
 from typing import cast
 
-from sqlalchemy import ColumnElement, Row, Subquery, and_, case, func, or_, select
+from sqlalchemy import ColumnElement, Row, Subquery, and_, case, delete, func, or_, select
 from sqlalchemy.orm import Session
 
 from app.models import (
@@ -14,8 +14,10 @@ from app.models import (
     AggregateResult,
     GroundTruthVersion,
     Method,
+    ResultFigure,
     RuleEvent,
     SessionResult,
+    StoredFile,
     Submission,
     SubmissionStatus,
     Track,
@@ -199,13 +201,43 @@ class SubmissionRepository:
         ).all()
 
     def delete_results(self, submission_id: int, gt_version_id: int, scorer_version: str) -> None:
-        """Remove a (partial) result set for these versions so that a re-run leaves exactly one."""
-        for row in self.session_results(submission_id, gt_version_id, scorer_version):
+        """Remove a (partial) result set for these versions so that a re-run leaves exactly one
+        (with its figures and their stored files)."""
+        rows = self.session_results(submission_id, gt_version_id, scorer_version)
+        figures = self.figures_of_results([row.id for row in rows])
+        if figures:
+            file_ids = [f.file_id for f in figures]
+            for figure in figures:
+                self.db.delete(figure)
+            self.db.flush()
+            self.db.execute(delete(StoredFile).where(StoredFile.id.in_(file_ids)))
+        for row in rows:
             self.db.delete(row)
         aggregate = self.aggregate(submission_id, gt_version_id, scorer_version)
         if aggregate is not None:
             self.db.delete(aggregate)
         self.db.flush()
+
+    def figures_of_results(self, result_ids: Sequence[int]) -> Sequence[ResultFigure]:
+        """The figures of these session results (one statement), by result then name."""
+        if not result_ids:
+            return []
+        return self.db.scalars(
+            select(ResultFigure)
+            .where(ResultFigure.session_result_id.in_(list(result_ids)))
+            .order_by(ResultFigure.session_result_id, ResultFigure.id)
+        ).all()
+
+    def figure_of_submission(
+        self, submission_id: int, figure_id: int
+    ) -> tuple[ResultFigure, SessionResult] | None:
+        """A figure with its result row, if it belongs to one of this submission's results."""
+        row = self.db.execute(
+            select(ResultFigure, SessionResult)
+            .join(SessionResult, SessionResult.id == ResultFigure.session_result_id)
+            .where(ResultFigure.id == figure_id, SessionResult.submission_id == submission_id)
+        ).first()
+        return (row[0], row[1]) if row is not None else None
 
     def add_event(self, event: RuleEvent) -> None:
         self.db.add(event)

@@ -31,6 +31,7 @@ from __future__ import annotations
 import json
 import logging
 import re
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from datetime import datetime
@@ -53,6 +54,8 @@ from app.models import (
     TrackSession,
     utcnow,
 )
+from app.plots.figures import RenderedFigure, draw_session
+from app.plots.inputs import SessionPlots, placerec_plots, trajectory_plots
 from app.scoring import SCORER_VERSION
 from app.scoring.errors import AssociationError, InvalidTrajectoryFile, ScoringError
 from app.scoring.evaluation import TrajectoryEvaluation, evaluate_trajectory, pool_evaluations
@@ -69,6 +72,7 @@ from app.scoring.placerec_recall import select_query_frames
 from app.scoring.trajectory import NS_PER_S, Trajectory
 from app.scoring.types import IntArray
 from app.submissions import archive, lifecycle, standings
+from app.submissions import figures as result_figures
 from app.submissions.lifecycle import ScoreOutcome
 from app.submissions.repository import SubmissionRepository
 
@@ -81,6 +85,7 @@ __all__ = [
     "ScoringInputs",
     "claim_submission",
     "compute_scores",
+    "draw_figures",
     "is_monocular",
     "load_inputs",
     "score_claimed",
@@ -106,6 +111,7 @@ class SessionInputs:
     groundtruth: Trajectory | None
     image_t_ns: IntArray | None
     odometry: Trajectory | None
+    shows_groundtruth: bool = False  # figures may draw its ground truth (DESIGN §7)
 
 
 @dataclass(frozen=True)
@@ -153,6 +159,7 @@ def load_inputs(db: Session, submission_id: int, *, worker_id: str, settings: Se
                 groundtruth=None if on_odometry else benchmarks.load_groundtruth(db, version.id, session.id),
                 image_t_ns=benchmarks.load_image_timestamps(db, session) if needs_images else None,
                 odometry=benchmarks.load_odometry(db, session) if on_odometry else None,
+                shows_groundtruth=benchmarks.shows_groundtruth(session),
             )
         )
     method = submission.method
@@ -366,6 +373,7 @@ class _SessionScore:
     error: str | None = None
     series: dict[str, NDArray[Any]] | None = None
     figure_json: bytes | None = None
+    plots: SessionPlots | None = field(default=None, repr=False)  # what its figures are drawn from
 
 
 def _failed_session(inputs: ScoringInputs, item: _Parsed, exc: ScoringError) -> _SessionScore:
@@ -402,6 +410,19 @@ def _store_blob(db: Session, submission_id: int, score: _SessionScore) -> int | 
     return None
 
 
+def _plot_inputs(
+    build: Callable[..., SessionPlots], result: Any, name: str, shown: bool
+) -> SessionPlots | None:
+    """The figure inputs the ground-truth policy allows for this session (`app.plots.inputs`: a
+    hidden session's positions are dropped there), or None if they cannot be built: figures are
+    never worth a score."""
+    try:
+        return build(result, title=name, shows_groundtruth=shown)
+    except Exception:
+        log.exception("figure inputs of %s could not be built; no figures for it", name)
+        return None
+
+
 def _rank_value(metrics: dict[str, Any], rank_by: str) -> float | None:
     value = metric_registry.stored_value(metrics, rank_by)
     return float(value) if isinstance(value, int | float) and np.isfinite(value) else None
@@ -432,6 +453,9 @@ def _score_trajectories(
                 item.session.name,
                 metrics=_json_safe(evaluation.to_dict()),
                 series=_series_arrays(evaluation),
+                plots=_plot_inputs(
+                    trajectory_plots, evaluation, item.session.name, item.session.shows_groundtruth
+                ),
             )
         )
         evaluations.append(evaluation)
@@ -497,6 +521,7 @@ def _score_place_recognition(
                 session.name,
                 metrics=_json_safe(metrics),
                 figure_json=json.dumps(result.figure.to_dict(), allow_nan=False).encode("utf-8"),
+                plots=_plot_inputs(placerec_plots, result, session.name, session.shows_groundtruth),
             )
         )
         results.append(result)
@@ -635,7 +660,16 @@ def score_claimed(
     computed = compute_scores(inputs)
     with database.session() as db:
         lock_for_write(db)
-        return write_scores(db, inputs, computed)
+        outcome = write_scores(db, inputs, computed)
+    if outcome.action == "scored":
+        drawn = draw_figures(computed)  # after the scores are committed: they never wait for it
+        try:
+            with database.session() as db:
+                lock_for_write(db)
+                _store_drawn(db, inputs, drawn)
+        except Exception:  # the scores are stored; figures are not worth a retry
+            log.exception("submission %s: figures could not be stored", submission_id)
+    return outcome
 
 
 def score_submission(
@@ -645,11 +679,42 @@ def score_submission(
     worker_id: str,
     now: datetime | None = None,
     settings: Settings | None = None,
+    figures: bool = True,
 ) -> ScoreOutcome:
-    """Claim, validate, score and store one submission in the caller's session. Never commits."""
+    """Claim, validate, score and store one submission in the caller's session, then (`figures`)
+    draw and store its figures in a savepoint. Never commits."""
     settings = settings or get_settings()
     not_claimed = claim_submission(db, submission_id, worker_id=worker_id, now=now, settings=settings)
     if not_claimed is not None:
         return not_claimed
     inputs = load_inputs(db, submission_id, worker_id=worker_id, settings=settings)
-    return write_scores(db, inputs, compute_scores(inputs))
+    computed = compute_scores(inputs)
+    outcome = write_scores(db, inputs, computed)
+    if outcome.action == "scored" and figures:
+        drawn = draw_figures(computed)
+        try:
+            with db.begin_nested():  # a failure here rolls back the figures only
+                _store_drawn(db, inputs, drawn)
+        except Exception:
+            log.exception("submission %s: figures could not be stored", submission_id)
+    return outcome
+
+
+def draw_figures(computed: ComputedScores) -> dict[int, list[RenderedFigure]]:
+    """Each scored session's figures as PNG (session id -> figures), drawn from the inputs the
+    ground-truth policy allowed; no database. A figure that fails is logged and left out."""
+    drawn: dict[int, list[RenderedFigure]] = {}
+    started = time.perf_counter()
+    for score in computed.sessions:
+        if score.plots is None:
+            continue
+        try:
+            drawn[score.session_id] = draw_session(score.plots)
+        except Exception:  # e.g. matplotlib missing: scores stand without figures
+            log.exception("figures of %s could not be drawn", score.name)
+    log.debug("drew %d figures in %.3f s", sum(map(len, drawn.values())), time.perf_counter() - started)
+    return drawn
+
+
+def _store_drawn(db: Session, inputs: ScoringInputs, drawn: dict[int, list[RenderedFigure]]) -> None:
+    result_figures.store_figures(db, inputs.submission_id, inputs.gt_version_id, SCORER_VERSION, drawn)
