@@ -28,7 +28,7 @@ RATE_HZ = 10.0
 T0_NS = 1_538_000_000_000_000_000
 
 
-def _session_entry(name: str, split: str, role: str) -> dict[str, Any]:
+def _session_entry(name: str, split: str, role: str, *, shown: bool = False) -> dict[str, Any]:
     location, stamp = name.split("/")
     day, clock = stamp.split("_")
     return {
@@ -37,6 +37,7 @@ def _session_entry(name: str, split: str, role: str) -> dict[str, Any]:
         "split": split,
         "role": role,
         "start_time": f"{day}T{clock.replace('-', ':')}",
+        **({"groundtruth_in_plots": True} if shown else {}),
     }
 
 
@@ -96,16 +97,18 @@ def write_tiny_benchmark(
     gt_phase: float = 0.0,
     rules: dict[str, Any] | None = None,
     place_recognition: dict[str, Any] | None = None,
+    shown: tuple[str, ...] = (),
 ) -> Path:
     """A valid benchmark folder at `root`; `gt_phase` changes the ground truth (a new GT version);
-    `place_recognition` sets the place-recognition track's protocol (e.g. its reference)."""
+    `place_recognition` sets the place-recognition track's protocol (e.g. its reference); the test
+    sessions in `shown` have `groundtruth_in_plots` (the others' ground truth is hidden)."""
     spec = {
         "name": "tiny",
         "version": "1",
         "locations": [{"name": LOCATION}],
         "sessions": [
             _session_entry(MAPPING_SESSION, "train", "mapping"),
-            *(_session_entry(name, "test", "test") for name in TEST_SESSIONS),
+            *(_session_entry(name, "test", "test", shown=name in shown) for name in TEST_SESSIONS),
         ],
         "tracks": [
             {"name": "odometry", "kind": "odometry"},

@@ -179,3 +179,21 @@ class PublicPageCache:
         await Response(rendered.body, media_type="application/json", headers=response_headers)(
             scope, receive, send
         )
+
+
+FIGURE_MAX_AGE_S = 300
+"""How long a browser or shared cache may keep a published figure: its bytes never change, but an
+unpublished or hidden submission's figures must stop being served within minutes."""
+
+
+def cached_bytes(request: Request, body: bytes, *, media_type: str, etag: str, public: bool) -> Response:
+    """A stored file (a figure): public ones with `max-age` and an ETag (304 when the client has
+    it); private ones `no-store`, so that no cache keeps what only the owner and admins may see."""
+    if not public:
+        return Response(
+            body, media_type=media_type, headers={"Cache-Control": "private, no-store", "Vary": VARY}
+        )
+    headers = {"ETag": etag, "Cache-Control": f"public, max-age={FIGURE_MAX_AGE_S}", "Vary": VARY}
+    if _matches(request.headers.get("if-none-match", ""), etag):
+        return Response(status_code=304, headers=headers)
+    return Response(body, media_type=media_type, headers=headers)

@@ -9,7 +9,7 @@ admins, exactly as in the API (`get_visible`).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Form, Request, UploadFile
@@ -106,6 +106,7 @@ def submission_page(
             "gt_version": view.results.gt_version if view.results else None,
             "rows": rows,
             "mine": user is not None and (user.is_admin or view.owner == user.name),
+            "figure_groups": figure_groups(view.figures),
         },
         user=user,
     )
@@ -122,3 +123,13 @@ def session_table(
     present = [c for c in known.values() if any(c.value(result) is not None for result in sessions.values())]
     rows = [(name, result, [c.value(result) for c in present]) for name, result in sessions.items()]
     return present, rows
+
+
+def figure_groups(
+    figures: Sequence[submission_views.FigureView],
+) -> list[tuple[str, list[submission_views.FigureView]]]:
+    """The figures grouped by session, in the order listed (track order, then drawing order)."""
+    groups: dict[str, list[submission_views.FigureView]] = {}
+    for figure in figures:
+        groups.setdefault(figure.session, []).append(figure)
+    return list(groups.items())

@@ -56,14 +56,24 @@ def decimate(n: int, max_points: int) -> NDArray[np.intp]:
     return np.unique(np.linspace(0, n - 1, max_points).round().astype(np.intp))
 
 
-def new_figure(size_in: tuple[float, float] = WEB_SIZE_IN, dpi: int = WEB_DPI) -> Figure:
-    """An empty figure on its own Agg canvas (no pyplot state)."""
+def new_figure(
+    size_in: tuple[float, float] = WEB_SIZE_IN, dpi: int = WEB_DPI, layout: str | None = None
+) -> Figure:
+    """An empty figure on its own Agg canvas (no pyplot state). The stored figures use fixed
+    margins (`_margins`): a layout engine measures every label again and doubles the drawing time."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=size_in, dpi=dpi, layout="constrained")
+    fig = Figure(figsize=size_in, dpi=dpi, layout=layout)
     FigureCanvasAgg(fig)
     return fig
+
+
+def _margins(fig: Figure, title: str, *, right: float = 0.97, wspace: float = 0.2) -> None:
+    """Fixed margins for labels in the default font, and the session name on top when given."""
+    if title:
+        fig.suptitle(title, fontsize="medium", y=0.985)
+    fig.subplots_adjust(left=0.12, right=right, bottom=0.12, top=0.86 if title else 0.9, wspace=wspace)
 
 
 def png_bytes(fig: Figure, fmt: str = "png") -> bytes:
@@ -145,8 +155,7 @@ def draw_trajectory(overlay: TrajectoryOverlay, title: str = "") -> Figure:
     """Top-down reference path and aligned estimate (reveals the ground truth: public sessions)."""
     fig = new_figure((6.4, 5.2))
     plot_overlay(fig.subplots(), overlay.ref_xy, overlay.est_xy, WEB_MAX_POINTS, overlay.alignment)
-    if title:
-        fig.suptitle(title, fontsize="medium")
+    _margins(fig, title)
     return fig
 
 
@@ -156,8 +165,7 @@ def draw_error(errors: ErrorSeries, title: str = "") -> Figure:
     plot_error(
         fig.subplots(), errors.distance_m, errors.error_m, WEB_MAX_POINTS, f"RMSE {errors.rmse_m:.3f} m"
     )
-    if title:
-        fig.suptitle(title, fontsize="medium")
+    _margins(fig, title)
     return fig
 
 
@@ -166,8 +174,7 @@ def draw_drift(errors: ErrorSeries, title: str = "") -> Figure:
     fig = new_figure()
     t_ax, r_ax = fig.subplots(1, 2)
     plot_drift(t_ax, r_ax, errors.lengths_m.tolist(), [(None, errors.t_err_pct, errors.r_err_deg_per_m)])
-    if title:
-        fig.suptitle(title, fontsize="medium")
+    _margins(fig, title, wspace=0.4)
     return fig
 
 
@@ -197,8 +204,7 @@ def draw_localizations(located: LocalizationMap, title: str = "") -> Figure:
     ax.set_ylabel("y in the map (m)")
     ax.set_title(f"{n} localizations, {int(outlier.sum())} with weight ≥ 1")
     ax.grid(True, lw=0.3)
-    if title:
-        fig.suptitle(title, fontsize="medium")
+    _margins(fig, title, right=1.0)
     return fig
 
 
@@ -219,8 +225,7 @@ def draw_histogram(histogram: LocalizationHistogram, title: str = "") -> Figure:
     ax.set_xlabel("distance travelled (m)")
     ax.set_ylabel(f"true positives per {width:g} m" if counts.size else "true positives")
     ax.grid(True, axis="y", lw=0.3)
-    if title:
-        fig.suptitle(title, fontsize="medium")
+    _margins(fig, title)
     return fig
 
 

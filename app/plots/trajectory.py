@@ -44,7 +44,7 @@ def trajectory_figure(
     Inputs: (N, 2) or (N, 3) positions (only x, y drawn), (N,) distances and errors.
     Uses matplotlib's object API with the Agg canvas, so no global backend is touched.
     """
-    fig = new_figure((11.0, 4.8))
+    fig = new_figure((11.0, 4.8), layout="constrained")
     top, err = fig.subplots(1, 2, width_ratios=(1.0, 1.25))
     plot_overlay(top, ref_xy, est_xy, MAX_PLOT_POINTS)
     plot_error(err, distance_m, error_m, MAX_PLOT_POINTS, subtitle)
@@ -83,7 +83,7 @@ def drift_figure(drift: Mapping[str, Any] | Sequence[Mapping[str, Any]], *, titl
         cells = [by_length.get(length, {}).get(key) for length in lengths]
         return np.array([np.nan if v is None else float(v) for v in cells], dtype=np.float64)
 
-    fig = new_figure((9.0, 3.6))
+    fig = new_figure((9.0, 3.6), layout="constrained")
     t_ax, r_ax = fig.subplots(1, 2)
     series = [
         (str(d.get("label", "")) or None, values(d, "t_err_pct"), values(d, "r_err_deg_per_m"))

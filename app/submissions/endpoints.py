@@ -9,10 +9,11 @@ from fastapi import APIRouter, Form, Query, Request, Response, UploadFile, statu
 from app.accounts.dependencies import AdminUser, CurrentUser, OptionalUser
 from app.core.deps import EntityId, SessionDep, SettingsDep, TasksDep
 from app.core.errors import Forbidden
-from app.core.http import public_json
+from app.core.http import cached_bytes, public_json
 from app.submissions import service, views
 from app.submissions.quota import QuotaStatus
 from app.submissions.schemas import (
+    FigureRead,
     MethodRead,
     MethodUpdate,
     ModerationUpdate,
@@ -66,6 +67,7 @@ def _submission_read(view: views.SubmissionView) -> SubmissionRead:
             }
             for older in view.history
         ],
+        figures=[FigureRead.model_validate(f, from_attributes=True) for f in view.figures],
     )
 
 
@@ -145,6 +147,23 @@ def list_my_submissions(
 def read_submission(submission_id: EntityId, db: SessionDep, user: OptionalUser) -> SubmissionRead:
     """Status and, once scored, results; others see it only after the owner publishes it."""
     return _submission_read(views.submission_view(db, submission_id, user))
+
+
+@router.get(
+    "/submissions/{submission_id}/figures/{figure_id}",
+    response_class=Response,
+    responses={
+        200: {"content": {"image/png": {}}, "description": "the PNG"},
+        304: {"description": "not modified (If-None-Match)"},
+        404: {"description": "no such figure, or a submission the caller may not see"},
+    },
+)
+def read_figure(
+    request: Request, submission_id: EntityId, figure_id: EntityId, db: SessionDep, user: OptionalUser
+) -> Response:
+    """A figure of a submission's results; private until published, exactly like the submission."""
+    image = views.figure_image(db, submission_id, figure_id, user)
+    return cached_bytes(request, image.content, media_type="image/png", etag=image.etag, public=image.public)
 
 
 @router.post("/submissions/{submission_id}/publish", response_model=SubmissionRead)

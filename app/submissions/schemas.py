@@ -64,6 +64,20 @@ class ResultsRead(BaseModel):
     sessions: dict[str, dict[str, Any]]
 
 
+class FigureRead(BaseModel):
+    """A stored figure of one session result (drawn by the worker after scoring)."""
+
+    id: int
+    session: str
+    name: str = Field(description="trajectory | error | drift | localizations | histogram")
+    alt: str
+    width_px: int
+    height_px: int
+    url: str = Field(description="the PNG; same visibility as the submission")
+    gt_version: int | None
+    scorer_version: str
+
+
 class SubmissionRead(BaseModel):
     id: int
     status: str
@@ -82,6 +96,11 @@ class SubmissionRead(BaseModel):
     finished_at: datetime | None
     results: ResultsRead | None
     history: list[dict[str, Any]] = Field(default_factory=list, description="earlier result versions")
+    figures: list[FigureRead] = Field(
+        default_factory=list,
+        description="figures of the shown results; a session whose ground truth is hidden has no "
+        "trajectory or localization map",
+    )
 
 
 class SubmissionSummary(BaseModel):

@@ -12,7 +12,7 @@ A method is visible to others once one of its submissions is public and not anon
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 from typing import Any
@@ -21,7 +21,9 @@ from sqlalchemy.orm import Session
 
 from app.benchmarks.repository import BenchmarkRepository
 from app.benchmarks.service import get_track
-from app.models import Method, Submission, User, utcnow
+from app.core import storage
+from app.models import Method, SessionResult, Submission, User, utcnow
+from app.plots.figures import figure_alt
 from app.scoring import SCORER_VERSION
 from app.submissions import service
 from app.submissions.exceptions import SubmissionNotFound
@@ -54,6 +56,30 @@ class ResultVersionView:
 
 
 @dataclass(frozen=True)
+class FigureView:
+    """One stored figure of a session result, as pages and the API list it."""
+
+    id: int
+    session: str
+    name: str  # `app.plots.inputs.FigureName`
+    alt: str
+    width_px: int
+    height_px: int
+    url: str
+    gt_version: int | None
+    scorer_version: str
+
+
+@dataclass(frozen=True)
+class FigureImage:
+    """A figure's PNG and how it may be cached: `public` when anyone may see the submission."""
+
+    content: bytes
+    etag: str
+    public: bool
+
+
+@dataclass(frozen=True)
 class SubmissionView:
     id: int
     status: str
@@ -76,6 +102,7 @@ class SubmissionView:
     results: ResultsView | None
     history: tuple[ResultVersionView, ...]
     can_manage: bool  # the viewer may publish, unpublish and withdraw it
+    figures: tuple[FigureView, ...] = ()  # of the shown results, per session in track order
 
 
 def _submission_view(db: Session, submission: Submission, viewer: User | None) -> SubmissionView:
@@ -83,6 +110,7 @@ def _submission_view(db: Session, submission: Submission, viewer: User | None) -
     aggregate, rows = service.results_of(db, submission)
     results = None
     history: list[ResultVersionView] = []
+    figures: tuple[FigureView, ...] = ()
     if aggregate is not None:
         names = {s.id: s.name for s in submission.track.benchmark.sessions}
         hidden = {s.name for s in submission.track.benchmark.sessions if not s.groundtruth_public}
@@ -110,6 +138,14 @@ def _submission_view(db: Session, submission: Submission, viewer: User | None) -
             for older in SubmissionRepository(db).aggregates(submission.id)
             if older.id != aggregate.id
         ]
+        figures = _figure_views(
+            db,
+            submission.id,
+            rows,
+            names,
+            version_numbers.get(aggregate.gt_version_id),
+            aggregate.scorer_version,
+        )
     manages = service.can_manage(viewer, submission)
     return SubmissionView(
         id=submission.id,
@@ -133,6 +169,65 @@ def _submission_view(db: Session, submission: Submission, viewer: User | None) -
         results=results,
         history=tuple(history),
         can_manage=manages,
+        figures=figures,
+    )
+
+
+def figure_url(submission_id: int, figure_id: int) -> str:
+    return f"/api/v1/submissions/{submission_id}/figures/{figure_id}"
+
+
+def _figure_views(
+    db: Session,
+    submission_id: int,
+    rows: Sequence[SessionResult],
+    names: Mapping[int, str],
+    gt_version: int | None,
+    scorer_version: str,
+) -> tuple[FigureView, ...]:
+    """The figures of these result rows (one statement), in row order then drawing order."""
+    session_of = {r.id: names[r.session_id] for r in rows}
+    return tuple(
+        FigureView(
+            id=f.id,
+            session=session_of[f.session_result_id],
+            name=f.name,
+            alt=figure_alt(f.name, session_of[f.session_result_id]),
+            width_px=f.width_px,
+            height_px=f.height_px,
+            url=figure_url(submission_id, f.id),
+            gt_version=gt_version,
+            scorer_version=scorer_version,
+        )
+        for f in SubmissionRepository(db).figures_of_results([r.id for r in rows])
+    )
+
+
+def submission_figures(
+    db: Session, submission_id: int, viewer: User | None, *, now: datetime | None = None
+) -> tuple[FigureView, ...]:
+    """The figures of the results a submission is shown with (the submission page, the method
+    page); the same 404 as `submission_view` when `viewer` may not see it."""
+    return submission_view(db, submission_id, viewer, now=now).figures
+
+
+def figure_image(
+    db: Session, submission_id: int, figure_id: int, viewer: User | None, *, now: datetime | None = None
+) -> FigureImage:
+    """A figure's PNG, for whoever may see its submission (`service.get_visible`: else 404, as for
+    a missing one); a figure id of another submission is a 404 too."""
+    now = now or utcnow()
+    submission = service.get_visible(db, submission_id, viewer, now=now)
+    found = SubmissionRepository(db).figure_of_submission(submission.id, figure_id)
+    if found is None:
+        raise SubmissionNotFound(
+            f"submission {submission_id} has no figure {figure_id}", code="figure_not_found"
+        )
+    figure, _ = found
+    return FigureImage(
+        content=storage.read_bytes(db, figure.file_id),
+        etag=f'"{figure.sha256[:32]}"',
+        public=service.is_public(submission, now),
     )
 
 
