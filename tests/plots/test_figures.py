@@ -123,7 +123,9 @@ def test_a_figure_that_fails_is_left_out_and_the_others_are_drawn(monkeypatch: p
     import app.plots.figures as figures
 
     gt = ground_truth(300, seed=6)
-    plots = trajectory_plots(evaluate_trajectory(gt, estimate_of(gt, seed=7)), title="t", shows_groundtruth=True)
+    plots = trajectory_plots(
+        evaluate_trajectory(gt, estimate_of(gt, seed=7)), title="t", shows_groundtruth=True
+    )
 
     def broken(*_: object, **__: object) -> None:
         raise RuntimeError("boom")
