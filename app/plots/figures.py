@@ -17,7 +17,7 @@ import logging
 import struct
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -57,7 +57,9 @@ def decimate(n: int, max_points: int) -> NDArray[np.intp]:
 
 
 def new_figure(
-    size_in: tuple[float, float] = WEB_SIZE_IN, dpi: int = WEB_DPI, layout: str | None = None
+    size_in: tuple[float, float] = WEB_SIZE_IN,
+    dpi: int = WEB_DPI,
+    layout: Literal["constrained"] | None = None,
 ) -> Figure:
     """An empty figure on its own Agg canvas (no pyplot state). The stored figures use fixed
     margins (`_margins`): a layout engine measures every label again and doubles the drawing time."""
