@@ -18,6 +18,7 @@ from fastapi.responses import HTMLResponse, Response
 from app.benchmarks.endpoints import benchmark_read
 from app.benchmarks.metrics import SESSION_COLUMNS, Column
 from app.core.deps import EntityId, SessionDep, SettingsDep, TasksDep
+from app.core.http import cached_bytes
 from app.pages.web import CsrfChecked, PageUser, WebSessionDep, redirect, render
 from app.submissions import service as submissions
 from app.submissions import views as submission_views
@@ -110,6 +111,15 @@ def submission_page(
         },
         user=user,
     )
+
+
+@router.get("/submissions/{submission_id}/figures/{figure_id}")
+def figure(
+    request: Request, submission_id: EntityId, figure_id: EntityId, db: SessionDep, user: PageUser
+) -> Response:
+    """A stored figure for the browser (the session cookie), with the API's visibility and caching."""
+    image = submission_views.figure_image(db, submission_id, figure_id, user)
+    return cached_bytes(request, image.content, media_type="image/png", etag=image.etag, public=image.public)
 
 
 def session_table(

@@ -65,7 +65,8 @@ class FigureView:
     alt: str
     width_px: int
     height_px: int
-    url: str
+    url: str  # the API's (`Authorization` header)
+    page_url: str  # the same image for a browser (session cookie): pages use this one
     gt_version: int | None
     scorer_version: str
 
@@ -173,8 +174,9 @@ def _submission_view(db: Session, submission: Submission, viewer: User | None) -
     )
 
 
-def figure_url(submission_id: int, figure_id: int) -> str:
-    return f"/api/v1/submissions/{submission_id}/figures/{figure_id}"
+def figure_url(submission_id: int, figure_id: int, *, page: bool = False) -> str:
+    """Where a figure is served: the API's path, or the page's (`page`, same rule and bytes)."""
+    return f"{'' if page else '/api/v1'}/submissions/{submission_id}/figures/{figure_id}"
 
 
 def _figure_views(
@@ -196,6 +198,7 @@ def _figure_views(
             width_px=f.width_px,
             height_px=f.height_px,
             url=figure_url(submission_id, f.id),
+            page_url=figure_url(submission_id, f.id, page=True),
             gt_version=gt_version,
             scorer_version=scorer_version,
         )

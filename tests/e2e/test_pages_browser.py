@@ -276,6 +276,21 @@ def test_upload_through_the_form_watch_it_scored_publish_and_see_it_ranked(site:
         # The page reloads itself (meta refresh) until the worker has scored the upload.
         expect(page.locator("#status")).to_have_text("scored", timeout=120_000)
         assert page.locator('meta[http-equiv="refresh"]').count() == 0
+        # The worker drew the plots after scoring; the page shows them and they load. Both test
+        # sessions' ground truth is hidden: error and drift figures only, no path.
+        plots = page.locator(".figures img")
+        assert plots.count() == 4
+        assert page.locator('.figures img[alt^="Top-down"]').count() == 0
+        for k in range(plots.count()):
+            img = plots.nth(k)
+            assert img.get_attribute("loading") == "lazy" and img.get_attribute("width") == "640"
+            assert TEST_SESSIONS[0] in (img.get_attribute("alt") or "") or TEST_SESSIONS[1] in (
+                img.get_attribute("alt") or ""
+            )
+            img.scroll_into_view_if_needed()
+            expect(img).to_have_js_property("complete", True)
+            assert img.evaluate("el => el.naturalWidth") == 640
+        page.evaluate("window.scrollTo(0, 0)")
         _check_accessibility(page)
         _shoot(page, "submission", "laptop")
 

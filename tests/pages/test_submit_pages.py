@@ -131,3 +131,32 @@ def test_a_form_without_a_file_is_a_422_page_naming_the_field(web: Any, tiny: Se
     assert response.status_code == 422 and response.headers["content-type"].startswith("text/html")
     assert "file: Field required" in response.text
     parse_strict(response.text)
+
+
+def test_the_submission_page_shows_the_stored_figures_per_session_without_layout_jumps(
+    web: Any, tiny: Session
+) -> None:
+    alice = make_user(tiny, "alice")
+    sub_id = scored(tiny, alice, "plotted", published=False)
+    log_in(web, "alice")
+    page = web.get(f"/submissions/{sub_id}")
+    assert page.status_code == 200
+    document = parse_strict(page.text)
+    ns = {"h": "http://www.w3.org/1999/xhtml"}
+    images = document.findall(".//h:div[@class='figures']/h:figure/h:img", ns)
+    # The tiny benchmark's test sessions are hidden: error and drift per session, no trajectory.
+    assert len(images) == 4
+    for img in images:
+        assert img.get("src").startswith(f"/submissions/{sub_id}/figures/")
+        assert (img.get("width"), img.get("height"), img.get("loading")) == ("640", "420", "lazy")
+        assert any(session in img.get("alt") for session in TEST_SESSIONS)
+    assert not any(img.get("alt").startswith("Top-down") for img in images)
+    headings = [h.findtext("h:code", namespaces=ns) for h in document.findall(".//h:h3", ns)]
+    assert headings == list(TEST_SESSIONS)
+    # Each image is served to the owner by the session cookie, privately; to a visitor it is a 404.
+    for img in images:
+        image = web.get(img.get("src"))
+        assert image.status_code == 200 and image.headers["content-type"] == "image/png"
+        assert image.headers["cache-control"] == "private, no-store"
+    web.cookies.clear()
+    assert web.get(images[0].get("src")).status_code == 404
