@@ -242,3 +242,27 @@ def test_cycle_finder_sees_a_cycle_through_a_function_level_import(tmp_path: Pat
     assert graph["app.pkg.d"] == {"app.pkg.a"}
     assert import_cycles(graph) == [["app.pkg.a", "app.pkg.b", "app.pkg.c"]]
     assert import_cycles({"x": {"y"}, "y": set(), "z": {"z"}}) == []
+
+
+PLOTS_ALLOWED_APP = ("app.plots", "app.scoring", "app.core.errors")
+
+
+def test_plots_are_pure_drawing_code_with_no_database_or_submissions() -> None:
+    # app/plots draws from plain values (app.plots.inputs); who may see what is decided before.
+    offenders = []
+    for path in sorted((ROOT / "app" / "plots").rglob("*.py")):
+        for name in imported_top_levels(path):
+            top = name.split(".")[0]
+            inside = top == "app" and not name.startswith(PLOTS_ALLOWED_APP)
+            third_party = top not in {"numpy", "matplotlib", "app"} and top not in sys.stdlib_module_names
+            if inside or third_party:
+                offenders.append(f"{path.relative_to(ROOT)} imports {name}")
+    assert offenders == []
+
+
+def test_the_worker_imports_matplotlib_only_when_it_draws() -> None:
+    import subprocess
+
+    code = "import sys, worker.tasks; print('matplotlib' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert out.stdout.strip() == "False"
