@@ -46,7 +46,7 @@ def ground_truth(n: int, seed: int) -> Trajectory:
     yaw = np.cumsum(rng.normal(0.0, 0.05, n))
     step = 1.0 / RATE_HZ
     xyz = np.stack([np.cumsum(np.cos(yaw) * step), np.cumsum(np.sin(yaw) * step), np.zeros(n)], axis=1)
-    q = Rotation.from_euler("z", yaw).as_quat()
+    q = Rotation.from_euler("z", yaw[:, None]).as_quat()
     return Trajectory.create(t_ns, xyz, q)
 
 

@@ -106,7 +106,8 @@ def run(backend: str, bench_dir: Path) -> list[str]:
             with database.session() as db:
                 claim_submission(db, sub_id, worker_id="bench")
             with database.session() as db:
-                outcome = score_submission(db, sub_id, worker_id="bench")
+                # Scoring alone (the figures a worker draws afterwards: bench_figures.py).
+                outcome = score_submission(db, sub_id, worker_id="bench", figures=False)
             score_s = time.perf_counter() - t1
             lines.append(
                 f"  {meta.parent.name:17s} {meta.stem:18s} {archive.stat().st_size / 1e6:5.1f} MB  "

@@ -216,8 +216,10 @@ def draw_histogram(histogram: LocalizationHistogram, title: str = "") -> Figure:
     ax = fig.subplots()
     edges, counts = histogram.bin_edges_m, histogram.bin_counts
     if counts.size:
-        # One filled step patch, however many bins (a bar per bin would cost a patch each).
-        ax.stairs(counts, edges, fill=True, color="tab:blue", alpha=0.85)
+        # One filled step polygon, however many bins (a bar per bin costs a patch each, and a
+        # `stairs` patch computes its limits segment by segment: 0.3 s for 4000 bins).
+        heights = np.append(counts, counts[-1]).astype(np.float64)
+        ax.fill_between(edges, heights, step="post", color="tab:blue", alpha=0.85, linewidth=0)
         width = float(edges[1] - edges[0])
         ax.set_xlim(float(edges[0]), float(edges[-1]))
     else:

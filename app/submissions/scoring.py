@@ -19,7 +19,13 @@
    gt_version, scorer_version) — a re-run for the same versions replaces that set, so there is
    always exactly one; other versions' rows stay as history — and marks the submission `scored`.
 
-So SQLite's write lock is held only for the claim and the final write, never while computing.
+4. **Figures** (`draw_figures`, then `app.submissions.figures.store_figures` in a second short
+   transaction, only after a `scored` write): each session's PNGs, drawn from the inputs the
+   compute step built under the ground-truth policy (`app.plots.inputs`: a hidden session's
+   positions are dropped there). The scores are committed first and never wait for a figure; a
+   figure that fails to draw or store is logged and missing, the scores stand.
+
+So SQLite's write lock is held only for the claim and the final writes, never while computing.
 The worker runs the steps in their own transactions (`score_claimed`, after a committed claim);
 `score_submission(db, ...)` runs claim and all three steps in the caller's session (tests, the
 benchmark script). Neither commits. Infrastructure errors (database, storage) propagate so that
