@@ -10,9 +10,9 @@ admins, exactly as in the API (`get_visible`).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Annotated, Any
+from typing import Any
 
-from fastapi import APIRouter, Form, Request, UploadFile
+from fastapi import APIRouter, Request, UploadFile
 from fastapi.responses import HTMLResponse, Response
 
 from app.benchmarks.endpoints import benchmark_read
@@ -22,7 +22,7 @@ from app.pages.web import CsrfChecked, PageUser, WebSessionDep, redirect, render
 from app.submissions import service as submissions
 from app.submissions import views as submission_views
 from app.submissions.endpoints import list_my_methods
-from app.submissions.schemas import SubmissionCreate
+from app.submissions.forms import UploadForm
 
 router = APIRouter(include_in_schema=False)
 
@@ -60,28 +60,10 @@ def submit(
     settings: SettingsDep,
     user: PageUser,
     file: UploadFile,
-    track: Annotated[str, Form()],
-    method_name: Annotated[str, Form()],
-    format: Annotated[str, Form()] = "tum",
-    setting: Annotated[str, Form()] = "",
-    runtime_s: Annotated[str, Form()] = "",
-    hardware: Annotated[str, Form()] = "",
-    description: Annotated[str, Form()] = "",
-    anonymous: Annotated[bool, Form()] = False,
+    form: UploadForm,
 ) -> Response:
     if user is None:
         return redirect(request, "/account/login?next=/submit")
-    # An empty number field arrives as "": no runtime given (pydantic refuses anything else).
-    form = SubmissionCreate(
-        track=track,
-        method_name=method_name.strip(),
-        format=format,
-        description=description,
-        setting=setting.strip(),
-        runtime_s=runtime_s.strip() or None,
-        hardware=hardware.strip(),
-        anonymous=anonymous,
-    )
     created = submissions.create_submission(
         db, tasks, settings, user, form, file.file, file.filename or "upload"
     )

@@ -11,6 +11,7 @@ from app.core.deps import EntityId, SessionDep, SettingsDep, TasksDep
 from app.core.errors import Forbidden
 from app.core.http import public_json
 from app.submissions import service, views
+from app.submissions.forms import UploadForm
 from app.submissions.quota import QuotaStatus
 from app.submissions.schemas import (
     MethodRead,
@@ -22,7 +23,6 @@ from app.submissions.schemas import (
     RescoreRequest,
     ResultsRead,
     SubmissionAccepted,
-    SubmissionCreate,
     SubmissionRead,
     SubmissionSummary,
 )
@@ -85,36 +85,13 @@ def create_submission(
     settings: SettingsDep,
     user: CurrentUser,
     file: UploadFile,
-    track: Annotated[str, Form()],
-    method_name: Annotated[str, Form()],
-    format: Annotated[str, Form()] = "tum",
-    description: Annotated[str, Form()] = "",
-    setting: Annotated[str, Form()] = "",
-    runtime_s: Annotated[float | None, Form()] = None,
-    hardware: Annotated[str, Form()] = "",
-    paper_url: Annotated[str, Form()] = "",
-    code_url: Annotated[str, Form()] = "",
-    monocular: Annotated[bool | None, Form(description="scale-free method (Sim(3) on mapping)")] = None,
-    anonymous: Annotated[bool, Form()] = False,
+    form: UploadForm,
     baseline: Annotated[bool, Form(description="admins only: mark as a baseline")] = False,
 ) -> SubmissionAccepted:
     """Upload results (zip of `<session>.txt`, or one file for a one-session track). The row and the
     file are committed before the scoring task is sent; poll `url` for the status."""
     if baseline and not user.is_admin:
         raise Forbidden("only admins can mark a submission as a baseline", code="admin_required")
-    form = SubmissionCreate(
-        track=track,
-        method_name=method_name,
-        format=format,
-        description=description,
-        setting=setting,
-        runtime_s=runtime_s,
-        hardware=hardware,
-        paper_url=paper_url,
-        code_url=code_url,
-        monocular=monocular,
-        anonymous=anonymous,
-    )
     created = service.create_submission(
         db, tasks, settings, user, form, file.file, file.filename or "upload", is_baseline=baseline
     )

@@ -131,3 +131,43 @@ def test_a_form_without_a_file_is_a_422_page_naming_the_field(web: Any, tiny: Se
     assert response.status_code == 422 and response.headers["content-type"].startswith("text/html")
     assert "file: Field required" in response.text
     parse_strict(response.text)
+
+
+def test_the_form_and_the_api_parse_the_upload_fields_alike(web: Any, tiny: Session) -> None:
+    """One parser (`app.submissions.forms`): the same refusal, word for word, and the same fields kept."""
+    from html import escape
+
+    from tests.service_helpers import token_for
+
+    alice = make_user(tiny, "alice")
+    headers = token_for(tiny, alice)
+    log_in(web)
+    for field, value in (("runtime_s", "fast"), ("runtime_s", "-1"), ("setting", "a\x07b")):
+        api = web.post(
+            "/api/v1/submissions",
+            headers=headers,
+            data={"track": "odometry", "method_name": "m1", "format": "tum", field: value},
+            files={"file": ("results.zip", trajectory_archive(), "application/zip")},
+        )
+        assert api.status_code == 422, api.text
+        detail = api.json()["detail"]
+        assert detail.startswith(field)
+        page = _upload(web, trajectory_archive(), **{field: value})
+        assert page.status_code == 422 and escape(detail, quote=False) in page.text, (detail, page.text)
+    kept = _upload(
+        web,
+        trajectory_archive(),
+        method_name="  spaced  ",
+        paper_url="https://example.org/paper",
+        code_url="https://example.org/code",
+        runtime_s=" 0.25 ",
+    )
+    assert kept.status_code == 303, kept.text
+    row = tiny.scalars(select(Submission).order_by(Submission.id.desc())).first()
+    assert row is not None
+    assert (row.method.name, row.method.paper_url, row.method.code_url, row.method.runtime_s) == (
+        "spaced",
+        "https://example.org/paper",
+        "https://example.org/code",
+        0.25,
+    )
