@@ -16,6 +16,7 @@ from app.models import (
     GroundTruthVersion,
     Method,
     Submission,
+    Track,
     User,
 )
 from app.models.leaderboard import LeaderboardEntry, LeaderboardSessionEntry
@@ -29,7 +30,10 @@ _ROW_COLUMNS = (
     Submission.is_baseline,
     Submission.verified,
     Submission.user_id,
+    Method.id.label("method_id"),
     Method.name.label("method_name"),
+    Method.paper_url,
+    Method.code_url,
     Method.setting,
     Method.runtime_s,
     Method.hardware,
@@ -124,4 +128,42 @@ class LeaderboardRepository:
             LeaderboardSessionEntry.submission_id,
         )
         rows: Sequence[Any] = self.db.execute(query.offset(offset).limit(limit)).all()
+        return rows
+
+    def places_of_method(self, method_id: int, now: datetime) -> Sequence[Any]:
+        """The public board places of a method's entries, in one statement: rows (LeaderboardEntry,
+        rank, total, track name, gt version number) ordered by track and rank. `rank` counts the
+        entries every reader sees (published, not hidden, unexpired, in a ranked status) on the
+        track's whole board, in the board's order; anonymous entries of the method are left out
+        (naming their method would unmask them)."""
+        ordering = (
+            LeaderboardEntry.incomplete,
+            LeaderboardEntry.missing,
+            LeaderboardEntry.sort_value,
+            LeaderboardEntry.created_at,
+            LeaderboardEntry.submission_id,
+        )
+        tracks = select(Submission.track_id).where(Submission.method_id == method_id)
+        board = (
+            select(
+                LeaderboardEntry.submission_id.label("submission_id"),
+                func.row_number()
+                .over(partition_by=LeaderboardEntry.track_id, order_by=ordering)
+                .label("rank"),
+                func.count().over(partition_by=LeaderboardEntry.track_id).label("total"),
+            )
+            .join(Submission, Submission.id == LeaderboardEntry.submission_id)
+            .where(LeaderboardEntry.track_id.in_(tracks))
+        )
+        ranked = self._visible(board, BoardQuery(track_id=0, now=now)).subquery()
+        query = (
+            select(LeaderboardEntry, ranked.c.rank, ranked.c.total, Track.name, GroundTruthVersion.number)
+            .join(ranked, ranked.c.submission_id == LeaderboardEntry.submission_id)
+            .join(Submission, Submission.id == LeaderboardEntry.submission_id)
+            .join(Track, Track.id == LeaderboardEntry.track_id)
+            .join(GroundTruthVersion, GroundTruthVersion.id == LeaderboardEntry.gt_version_id)
+            .where(Submission.method_id == method_id, Submission.anonymous.is_(False))
+            .order_by(Track.name, ranked.c.rank)
+        )
+        rows: Sequence[Any] = self.db.execute(query).all()
         return rows

@@ -21,7 +21,10 @@ class ColumnRead(BaseModel):
 class LeaderboardEntry(BaseModel):
     rank: int
     submission_id: int
+    method_id: int
     method_name: str
+    paper_url: str = ""
+    code_url: str = ""
     owner: str | None
     setting: str
     runtime_s: float | None

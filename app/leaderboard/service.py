@@ -115,7 +115,11 @@ def _entry(
     return {
         "rank": rank,
         "submission_id": row.submission_id,
+        "method_id": row.method_id,
         "method_name": row.method_name,
+        # An anonymous entry links no method page, paper or code: they would name its authors.
+        "paper_url": row.paper_url if not row.anonymous else "",
+        "code_url": row.code_url if not row.anonymous else "",
         "owner": row.owner if show_owner else None,
         "setting": row.setting,
         "runtime_s": row.runtime_s,

@@ -133,6 +133,8 @@ class Method(Base):
     hardware: Mapped[str] = mapped_column(String(200), default="")
     paper_url: Mapped[str] = mapped_column(String(500), default="")
     code_url: Mapped[str] = mapped_column(String(500), default="")
+    # The owner's citation, one checked BibTeX entry (`app.submissions.bibtex`); empty: generated.
+    bibtex: Mapped[str] = mapped_column(Text, default="", server_default="")
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow, onupdate=utcnow)
 

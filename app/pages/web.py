@@ -61,6 +61,14 @@ def fmt_number(value: float) -> str:
     return f"{value:.4g}"
 
 
+def web_url(value: str | None) -> str:
+    """`value` when it is an http(s) URL a link may point to, else "" (never `javascript:` or
+    `data:`: owners type these URLs, and a link to them would run script on a click)."""
+    if value and value.lower().startswith(("https://", "http://")) and not any(c.isspace() for c in value):
+        return value
+    return ""
+
+
 def _static_version() -> str:
     """A digest of the stylesheet, appended to its URL so a changed file is fetched despite caching."""
     style = STATIC_DIR / "style.css"
@@ -69,6 +77,7 @@ def _static_version() -> str:
 
 templates = Jinja2Templates(directory=str(TEMPLATES_DIR))
 templates.env.filters["fmt_number"] = fmt_number
+templates.env.filters["web_url"] = web_url
 templates.env.globals["static_version"] = _static_version()
 
 

@@ -129,6 +129,28 @@ class SubmissionRepository:
         # The outer join leaves rank value and completeness NULL for a submission without results.
         return cast(Sequence[Row[Submission, str, str, float | None, bool | None]], rows)
 
+    def of_method(self, method_id: int, *, limit: int = 500) -> Sequence[Row[Submission, str]]:
+        """A method's newest submissions with their track names, newest first (one statement)."""
+        return self.db.execute(
+            select(Submission, Track.name)
+            .join(Track, Track.id == Submission.track_id)
+            .where(Submission.method_id == method_id)
+            .order_by(Submission.id.desc())
+            .limit(limit)
+        ).all()
+
+    def result_versions(self, submission_ids: Sequence[int]) -> Sequence[Row[AggregateResult, int]]:
+        """Every result set (aggregate) of these submissions with its ground-truth version number,
+        oldest first (one statement; the scoring and re-scoring history)."""
+        if not submission_ids:
+            return ()
+        return self.db.execute(
+            select(AggregateResult, GroundTruthVersion.number)
+            .join(GroundTruthVersion, GroundTruthVersion.id == AggregateResult.gt_version_id)
+            .where(AggregateResult.submission_id.in_(list(submission_ids)))
+            .order_by(AggregateResult.id)
+        ).all()
+
     def stale_queued(self, sent_before: datetime) -> Sequence[Submission]:
         return self.db.scalars(
             select(Submission)

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Any
+from typing import Annotated, Any
 
-from pydantic import BaseModel, Field
+from pydantic import AfterValidator, BaseModel, Field
 
 from app.core.text import Name, Text
+from app.submissions.bibtex import check_bibtex
+
+BibTeX = Annotated[str, AfterValidator(check_bibtex)]
+"""One strict BibTeX entry or empty (`app.submissions.bibtex.check_bibtex` says what is wrong)."""
 
 
 class SubmissionCreate(BaseModel):
@@ -38,6 +42,10 @@ class MethodUpdate(BaseModel):
     hardware: Name | None = Field(default=None, max_length=200)
     paper_url: Name | None = Field(default=None, max_length=500)
     code_url: Name | None = Field(default=None, max_length=500)
+    bibtex: BibTeX | None = Field(
+        default=None,
+        description="one BibTeX entry citing the method; empty: a generated @misc entry is shown",
+    )
 
 
 class QuotaRead(BaseModel):
@@ -106,6 +114,7 @@ class MethodRead(BaseModel):
     hardware: str
     paper_url: str
     code_url: str
+    bibtex: str = Field(description="the owner's BibTeX entry; empty when none was given")
 
 
 class ModerationUpdate(BaseModel):

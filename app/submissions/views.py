@@ -223,6 +223,9 @@ class MethodView:
     hardware: str
     paper_url: str
     code_url: str
+    bibtex: str  # the owner's entry, "" when none was given
+    user_id: int
+    owner: str
 
 
 def _method_view(method: Method) -> MethodView:
@@ -236,6 +239,9 @@ def _method_view(method: Method) -> MethodView:
         hardware=method.hardware,
         paper_url=method.paper_url,
         code_url=method.code_url,
+        bibtex=method.bibtex,
+        user_id=method.user_id,
+        owner=method.user.name,
     )
 
 

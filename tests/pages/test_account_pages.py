@@ -133,17 +133,20 @@ def test_my_submissions_publish_unpublish_withdraw(web: Any, tiny: Session) -> N
     page = web.get("/account")
     assert f'action="/account/submissions/{sub_id}/publish"' in page.text
     assert (
-        f'<a class="name" href="/submissions/{sub_id}">alpha</a>'
+        f'href="/submissions/{sub_id}" aria-label="submission {sub_id} of alpha"'
         not in web.get("/leaderboards/odometry").text
     )
     token = csrf_of(page.text)
     assert web.post(f"/account/submissions/{sub_id}/publish", data={"csrf": token}).status_code == 200
     tiny.rollback()
     assert tiny.get(Submission, sub_id).published  # type: ignore[union-attr]
-    assert f'<a class="name" href="/submissions/{sub_id}">alpha</a>' in web.get("/leaderboards/odometry").text
+    assert (
+        f'href="/submissions/{sub_id}" aria-label="submission {sub_id} of alpha"'
+        in web.get("/leaderboards/odometry").text
+    )
     web.post(f"/account/submissions/{sub_id}/unpublish", data={"csrf": token})
     assert (
-        f'<a class="name" href="/submissions/{sub_id}">alpha</a>'
+        f'href="/submissions/{sub_id}" aria-label="submission {sub_id} of alpha"'
         not in web.get("/leaderboards/odometry").text
     )
     withdrawn = web.post(f"/account/submissions/{sub_id}/withdraw", data={"csrf": token})

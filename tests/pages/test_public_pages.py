@@ -16,7 +16,7 @@ XSS = "<script>alert(1)</script>"
 
 
 def _methods_in_order(html: str) -> list[str]:
-    return re.findall(r'<a class="name" href="/submissions/\d+">([^<]*)</a>', html)
+    return re.findall(r'<a class="name" href="/methods/\d+">([^<]*)</a>', html)
 
 
 @pytest.mark.parametrize(

@@ -1,0 +1,27 @@
+"""Methods carry a BibTeX entry (the owner's citation; empty: the pages generate an @misc entry).
+
+Revision ID: 0006_method_citation
+Revises: 0005_read_model
+Create Date: 2026-12-16 18:50:00
+"""
+
+from collections.abc import Sequence
+
+import sqlalchemy as sa
+from alembic import op
+
+revision: str = "0006_method_citation"
+down_revision: str | None = "0005_read_model"
+branch_labels: str | Sequence[str] | None = None
+depends_on: str | Sequence[str] | None = None
+
+
+def upgrade() -> None:
+    # server_default fills existing rows: no method has a citation of its own yet.
+    with op.batch_alter_table("methods", schema=None) as batch_op:
+        batch_op.add_column(sa.Column("bibtex", sa.Text(), server_default="", nullable=False))
+
+
+def downgrade() -> None:
+    with op.batch_alter_table("methods", schema=None) as batch_op:
+        batch_op.drop_column("bibtex")
