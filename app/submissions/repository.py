@@ -19,6 +19,7 @@ from app.models import (
     Submission,
     SubmissionStatus,
     Track,
+    User,
 )
 
 __all__ = ["QUOTA_STATUSES", "MethodRepository", "SubmissionRepository"]
@@ -150,6 +151,37 @@ class SubmissionRepository:
             .where(AggregateResult.submission_id.in_(list(submission_ids)))
             .order_by(AggregateResult.id)
         ).all()
+
+    def moderation_page(
+        self,
+        *,
+        status: str | None,
+        track_id: int | None,
+        flagged: bool | None,
+        limit: int,
+        offset: int,
+    ) -> tuple[Sequence[Row[Submission, str, str, str]], int]:
+        """Submissions for the admin table, newest first, with (track, method, owner) names, and
+        the number matching the filters (two statements whatever the page size)."""
+        where: list[ColumnElement[bool]] = []
+        if status is not None:
+            where.append(Submission.status == status)
+        if track_id is not None:
+            where.append(Submission.track_id == track_id)
+        if flagged is not None:
+            where.append(Submission.flagged.is_(flagged))
+        rows = self.db.execute(
+            select(Submission, Track.name, Method.name, User.name)
+            .join(Track, Track.id == Submission.track_id)
+            .join(Method, Method.id == Submission.method_id)
+            .join(User, User.id == Submission.user_id)
+            .where(*where)
+            .order_by(Submission.id.desc())
+            .limit(limit)
+            .offset(offset)
+        ).all()
+        total = int(self.db.scalar(select(func.count()).select_from(Submission).where(*where)) or 0)
+        return rows, total
 
     def stale_queued(self, sent_before: datetime) -> Sequence[Submission]:
         return self.db.scalars(

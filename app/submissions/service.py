@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 from typing import Any, BinaryIO
@@ -296,6 +297,7 @@ def request_rescore(
     tasks: TaskBuffer,
     *,
     track: str | None = None,
+    submission_id: int | None = None,
     force: bool = False,
     now: datetime | None = None,
 ) -> list[int]:
@@ -306,9 +308,10 @@ def request_rescore(
 
     Which submissions: `rejected` ones were bad input (the file or archive, not the ground truth or
     scorer, was at fault), `cancelled` and `withdrawn` ones were taken back by their owner, and
-    running/queued ones are already on their way: none of them is ever re-queued. `failed` ones
-    are (a system fault, DESIGN §6: retried, never the user's loss); they lack current results by
-    definition, so every re-score retries them with a fresh attempt budget.
+    running/queued ones are already on their way: none of them is ever re-queued
+    (`submission_id`: just that one, refused with a clear error when a re-score would not take
+    it). `failed` ones are (a system fault, DESIGN §6: retried, never the user's loss); they lack
+    current results by definition, so every re-score retries them with a fresh attempt budget.
 
     Re-scoring is the host's action: the `rescore` rule event it writes marks the submission so
     that the quota keeps charging it as it was before (see `app.submissions.quota`)."""
@@ -321,8 +324,24 @@ def request_rescore(
     standings.ensure_current(db)
     tracks = [get_track(db, track)] if track else list(bench_repo.tracks(benchmark.id))
     repo = SubmissionRepository(db)
+    if submission_id is not None:
+        # One submission (`submission_id`, within `track` when given): the same rules as for many.
+        chosen = repo.get(submission_id)
+        if chosen is None or chosen.track_id not in {t.id for t in tracks}:
+            raise SubmissionNotFound(
+                f"no submission {submission_id}" + (f" on track {track!r}" if track else "")
+            )
+        if chosen.status not in RESCORE_STATUSES:
+            allowed = " or ".join(s.value for s in RESCORE_STATUSES)
+            raise InvalidTransition(
+                f"submission {submission_id} is {chosen.status.value}: "
+                f"only {allowed} submissions are re-scored"
+            )
+        candidates: Sequence[Submission] = [chosen]
+    else:
+        candidates = repo.of_track_with_status([t.id for t in tracks], RESCORE_STATUSES)
     queued: list[int] = []
-    for submission in repo.of_track_with_status([t.id for t in tracks], RESCORE_STATUSES):
+    for submission in candidates:
         if not force and repo.aggregate(submission.id, version.id, SCORER_VERSION) is not None:
             continue
         lifecycle.request_rescore(

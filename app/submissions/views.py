@@ -19,9 +19,11 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
+from app.accounts.service import require_admin
 from app.benchmarks.repository import BenchmarkRepository
 from app.benchmarks.service import get_track
-from app.models import Method, Submission, User, utcnow
+from app.core.errors import BadRequest
+from app.models import Method, Submission, SubmissionStatus, User, utcnow
 from app.scoring import SCORER_VERSION
 from app.submissions import service
 from app.submissions.exceptions import SubmissionNotFound
@@ -206,6 +208,87 @@ def my_submissions(db: Session, user: User, *, track: str | None = None) -> tupl
             complete=complete,
         )
         for submission, track_name, method_name, rank_value, complete in rows
+    )
+
+
+# ---- moderation ----------------------------------------------------------------------------------
+
+ADMIN_PAGE_SIZE = 50
+
+
+@dataclass(frozen=True)
+class ModerationRowView:
+    id: int
+    status: str
+    error: str | None
+    track: str
+    method_id: int
+    method_name: str
+    owner: str
+    published: bool
+    anonymous: bool
+    hidden: bool
+    flagged: bool
+    verified: bool
+    is_baseline: bool
+    created_at: datetime
+    finished_at: datetime | None
+
+
+@dataclass(frozen=True)
+class ModerationPageView:
+    rows: tuple[ModerationRowView, ...]
+    total: int
+    page: int
+    pages: int
+    statuses: tuple[str, ...]  # what the status filter offers
+
+
+def moderation_page(
+    db: Session,
+    admin: User,
+    *,
+    status: str | None = None,
+    track: str | None = None,
+    flagged: bool | None = None,
+    page: int = 1,
+    per_page: int = ADMIN_PAGE_SIZE,
+) -> ModerationPageView:
+    """Admins: one page of every submission (private ones included), newest first, filtered by
+    status, track and the flagged mark. An unknown status or track is a 4xx naming the known ones."""
+    require_admin(admin)
+    statuses = tuple(s.value for s in SubmissionStatus)
+    if status is not None and status not in statuses:
+        raise BadRequest(f"no status {status!r} (statuses: {', '.join(statuses)})", code="bad_filter")
+    track_id = get_track(db, track).id if track else None
+    rows, total = SubmissionRepository(db).moderation_page(
+        status=status, track_id=track_id, flagged=flagged, limit=per_page, offset=(page - 1) * per_page
+    )
+    return ModerationPageView(
+        rows=tuple(
+            ModerationRowView(
+                id=sub.id,
+                status=str(sub.status),
+                error=sub.error,
+                track=track_name,
+                method_id=sub.method_id,
+                method_name=method_name,
+                owner=owner,
+                published=sub.published,
+                anonymous=sub.anonymous,
+                hidden=sub.hidden,
+                flagged=sub.flagged,
+                verified=sub.verified,
+                is_baseline=sub.is_baseline,
+                created_at=sub.created_at,
+                finished_at=sub.finished_at,
+            )
+            for sub, track_name, method_name, owner in rows
+        ),
+        total=total,
+        page=page,
+        pages=max(1, -(-total // per_page)),
+        statuses=statuses,
     )
 
 
