@@ -61,6 +61,18 @@ def fmt_number(value: float) -> str:
     return f"{value:.4g}"
 
 
+def fmt_duration(seconds: float) -> str:
+    """A wait for people: "0.84 s", "12.3 s", "4 min 05 s", "2 h 03 min"."""
+    if seconds < 10:
+        return f"{seconds:.2f} s"
+    if seconds < 60:
+        return f"{seconds:.1f} s"
+    whole = round(seconds)
+    if whole < 3600:
+        return f"{whole // 60} min {whole % 60:02d} s"
+    return f"{whole // 3600} h {whole % 3600 // 60:02d} min"
+
+
 def web_url(value: str | None) -> str:
     """`value` when it is an http(s) URL a link may point to, else "" (never `javascript:` or
     `data:`: owners type these URLs, and a link to them would run script on a click)."""
@@ -78,6 +90,7 @@ def _static_version() -> str:
 templates = Jinja2Templates(directory=str(TEMPLATES_DIR))
 templates.env.filters["fmt_number"] = fmt_number
 templates.env.filters["web_url"] = web_url
+templates.env.filters["duration"] = fmt_duration
 templates.env.globals["static_version"] = _static_version()
 
 

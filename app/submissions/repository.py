@@ -4,10 +4,24 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from datetime import datetime
-from typing import cast
+from typing import Any, cast
 
-from sqlalchemy import ColumnElement, Row, Subquery, and_, case, func, or_, select
+from sqlalchemy import (
+    ColumnElement,
+    Float,
+    Row,
+    Select,
+    Subquery,
+    and_,
+    case,
+    func,
+    or_,
+    select,
+)
+from sqlalchemy.ext.compiler import compiles
 from sqlalchemy.orm import Session
+from sqlalchemy.sql.compiler import SQLCompiler
+from sqlalchemy.sql.functions import FunctionElement
 
 from app.models import (
     QUOTA_STATUSES,
@@ -15,6 +29,7 @@ from app.models import (
     GroundTruthVersion,
     Method,
     RuleEvent,
+    RuleEventKind,
     SessionResult,
     Submission,
     SubmissionStatus,
@@ -43,6 +58,43 @@ def shown_aggregates(current: ColumnElement[bool], *where: ColumnElement[bool]) 
         .group_by(AggregateResult.submission_id)
         .subquery()
     )
+
+
+class seconds_between(FunctionElement[float]):  # noqa: N801 (an SQL function, named like one)
+    """`end - start` in seconds (float) for two `UTCDateTime` columns, on PostgreSQL and SQLite."""
+
+    type = Float()
+    inherit_cache = True
+
+
+@compiles(seconds_between)
+def _seconds_between_postgresql(element: seconds_between, compiler: SQLCompiler, **kw: object) -> str:
+    start, end = list(element.clauses)
+    return f"EXTRACT(EPOCH FROM ({compiler.process(end, **kw)} - {compiler.process(start, **kw)}))"
+
+
+@compiles(seconds_between, "sqlite")
+def _seconds_between_sqlite(element: seconds_between, compiler: SQLCompiler, **kw: object) -> str:
+    # SQLite stores the UTC times as ISO text; julianday() reads it (to ~10 microseconds here).
+    start, end = list(element.clauses)
+    return (
+        f"((julianday({compiler.process(end, **kw)}) - julianday({compiler.process(start, **kw)})) * 86400.0)"
+    )
+
+
+def _median(values: Select[Any]) -> ColumnElement[float | None]:
+    """The median of the one-column query `values` (None when empty), as a scalar subquery written
+    with window functions only, so the same SQL runs on SQLite (no percentile_cont) and PostgreSQL:
+    the mean of the middle value (odd count) or the two middle values (even count)."""
+    inner = values.subquery()
+    value = inner.c[0]
+    ranked = select(
+        value.label("v"),
+        func.row_number().over(order_by=value).label("rn"),
+        func.count().over().label("n"),
+    ).subquery()
+    middle = ranked.c.rn.in_([(ranked.c.n + 1) // 2, (ranked.c.n + 2) // 2])
+    return select(func.avg(ranked.c.v)).where(middle).scalar_subquery()
 
 
 class MethodRepository:
@@ -269,6 +321,39 @@ class SubmissionRepository:
         counts = {s.value: 0 for s in SubmissionStatus}
         counts.update({str(status): int(n) for status, n in rows})
         return counts
+
+    def upload_to_score_medians(
+        self, since: datetime, last: int
+    ) -> tuple[float | None, int, float | None, int]:
+        """Median seconds from upload (`created_at`) to score (`finished_at`) of the submissions
+        scored since `since`, and of the `last` most recently scored ones, with how many each
+        median is over: (median_since, n_since, median_last, n_last), in one statement.
+
+        Only first scorings count: a submission the host re-scored (a `rescore` rule event) has the
+        re-score's finish time, days after its upload, and is left out."""
+        rescored = (
+            select(RuleEvent.id)
+            .where(RuleEvent.submission_id == Submission.id, RuleEvent.kind == RuleEventKind.RESCORE.value)
+            .exists()
+        )
+        first_scorings = (
+            Submission.status == SubmissionStatus.SCORED.value,
+            Submission.finished_at.is_not(None),
+            ~rescored,
+        )
+        waited = seconds_between(Submission.created_at, Submission.finished_at)
+        in_window = select(waited).where(*first_scorings, Submission.finished_at >= since)
+        latest = select(waited).where(*first_scorings).order_by(Submission.finished_at.desc()).limit(last)
+        n_window = select(func.count()).select_from(in_window.subquery()).scalar_subquery()
+        n_latest = select(func.count()).select_from(latest.subquery()).scalar_subquery()
+        row = self.db.execute(select(_median(in_window), n_window, _median(latest), n_latest)).one()
+        median_since, n_since, median_last, n_last = row
+        return (
+            float(median_since) if median_since is not None else None,
+            int(n_since),
+            float(median_last) if median_last is not None else None,
+            int(n_last),
+        )
 
     def finished_since(self, since: datetime) -> int:
         return int(

@@ -137,3 +137,11 @@ class QueueStatusRead(BaseModel):
     submissions: dict[str, int]
     finished_last_hour: int
     finished_last_day: int
+    median_upload_to_score_s_last_day: float | None = Field(
+        description="median seconds from upload to score of the submissions first scored in the last 24 h"
+    )
+    scored_last_day: int = Field(description="how many submissions that median is over")
+    median_upload_to_score_s_last_100: float | None = Field(
+        description="the same median over the 100 most recently first-scored submissions"
+    )
+    scored_last_100: int = Field(description="how many submissions that median is over (at most 100)")

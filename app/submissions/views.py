@@ -360,19 +360,37 @@ def update_method(db: Session, method_id: int, user: User, changes: Mapping[str,
 # ---- the queue -----------------------------------------------------------------------------------
 
 
+#: The status page's median time from upload to score is over the submissions scored in this
+#: window, and (a second figure that still says something on a quiet day) over the last this many.
+MEDIAN_WINDOW = timedelta(hours=24)
+MEDIAN_LAST = 100
+
+
 @dataclass(frozen=True)
 class QueueStatusView:
     submissions: dict[str, int]  # status -> count, every status present
     finished_last_hour: int
     finished_last_day: int
+    # Median seconds from upload to score (first scorings only; None: none to take it over).
+    median_upload_to_score_s_last_day: float | None
+    scored_last_day: int  # how many the median above is over
+    median_upload_to_score_s_last_100: float | None
+    scored_last_100: int  # how many the median above is over (at most MEDIAN_LAST)
 
 
 def queue_status(db: Session, *, now: datetime | None = None) -> QueueStatusView:
-    """Counts per status and the number finished in the last hour and day (the status page)."""
+    """Counts per status, the number finished in the last hour and day, and the median time from
+    upload to score over the last 24 h and over the last 100 scored submissions (the status page;
+    `SubmissionRepository.upload_to_score_medians` says which submissions count)."""
     now = now or utcnow()
     repo = SubmissionRepository(db)
+    median_day, n_day, median_last, n_last = repo.upload_to_score_medians(now - MEDIAN_WINDOW, MEDIAN_LAST)
     return QueueStatusView(
         submissions=repo.count_by_status(),
         finished_last_hour=repo.finished_since(now - timedelta(hours=1)),
         finished_last_day=repo.finished_since(now - timedelta(days=1)),
+        median_upload_to_score_s_last_day=median_day,
+        scored_last_day=n_day,
+        median_upload_to_score_s_last_100=median_last,
+        scored_last_100=n_last,
     )

@@ -201,7 +201,15 @@ def test_status_shows_counts_and_nothing_about_any_user(client: Any, loaded: Ses
     response = client.get("/api/v1/status")
     assert response.status_code == 200
     body = response.json()
-    assert set(body) == {"submissions", "finished_last_hour", "finished_last_day"}
+    assert set(body) == {
+        "submissions",
+        "finished_last_hour",
+        "finished_last_day",
+        "median_upload_to_score_s_last_day",
+        "scored_last_day",
+        "median_upload_to_score_s_last_100",
+        "scored_last_100",
+    }
     assert all(isinstance(v, int) for v in body["submissions"].values())
     assert "secretive" not in response.text and "unreleased-method" not in response.text
     assert set(body["submissions"]) <= {s.value for s in SubmissionStatus}  # statuses, not users

@@ -230,3 +230,23 @@ def test_an_incomplete_entry_is_marked_and_ranked_below_and_its_session_row_says
     )
     page = web.get(f"/submissions/{partial.id}").text
     assert "<td>no</td>" in page  # the session that could not be scored
+
+
+def test_status_shows_the_median_time_from_upload_to_score(web: Any, tiny: Session) -> None:
+    from app.pages.web import fmt_duration
+
+    empty = web.get("/status").text
+    assert '<dd id="median-day">– <small>(over 0 scored)</small></dd>' in empty
+    scored(tiny, make_user(tiny, "alice"), "alpha")
+    html = web.get("/status").text
+    parse_strict(html)
+    assert re.search(r'<dd id="median-day">\d+\.\d\d s <small>\(over 1 scored\)</small></dd>', html), html
+    assert re.search(r'<dd id="median-last">\d+\.\d\d s <small>\(over 1\)</small></dd>', html)
+    api = web.get("/api/v1/status").json()
+    assert api["scored_last_day"] == 1 and api["median_upload_to_score_s_last_day"] > 0
+    assert [fmt_duration(s) for s in (0.84, 12.34, 245.0, 7380.0)] == [
+        "0.84 s",
+        "12.3 s",
+        "4 min 05 s",
+        "2 h 03 min",
+    ]
