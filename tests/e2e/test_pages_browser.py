@@ -127,9 +127,9 @@ def _check_accessibility(page: Any) -> None:
     assert not serious, f"axe on {page.url}: {serious}"
 
 
-def _shoot(page: Any, name: str, width: str) -> None:
+def _shoot(page: Any, name: str, width: str, *, full_page: bool = False) -> None:
     SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(SCREENSHOTS / f"{name}-{width}.png"))
+    page.screenshot(path=str(SCREENSHOTS / f"{name}-{width}.png"), full_page=full_page)
 
 
 def _methods(page: Any) -> list[str]:
@@ -286,6 +286,82 @@ def test_upload_through_the_form_watch_it_scored_publish_and_see_it_ranked(site:
         page.set_viewport_size(PHONE)
         page.goto(site.url + "/submit")
         _shoot(page, "submit", "phone")
+        assert errors == []
+    finally:
+        context.close()
+
+
+@pytest.mark.services
+def test_method_page_from_the_board_with_bibtex_then_an_admin_verifies_the_entry(
+    site: Stack, browser: Any, pg_url: str
+) -> None:
+    """Open a method page from the board, see and copy its BibTeX; an admin verifies the entry on
+    the admin page and the badge appears on the board. axe and html5lib strict on both new pages."""
+    import html5lib
+    from playwright.sync_api import expect
+
+    from app.accounts.service import create_user
+
+    database = Database(pg_url)
+    try:
+        with database.session() as db:
+            create_user(db, "root", "root@example.org", "correct horse battery staple", admin=True)
+    finally:
+        database.dispose()
+
+    def strict(page: Any, path: str) -> None:
+        html5lib.HTMLParser(strict=True).parse(page.request.get(site.url + path).text())
+
+    context = _context(browser, LAPTOP)
+    context.grant_permissions(["clipboard-read", "clipboard-write"], origin=site.url)
+    try:
+        page = context.new_page()
+        errors = _watch(page)
+        page.goto(site.url + "/leaderboards/odometry")
+        page.get_by_role("link", name="MonoVIO", exact=True).click()
+        page.wait_for_url(re.compile(r"/methods/\d+$"))
+        method_path = page.url.removeprefix(site.url)
+        expect(page.get_by_role("heading", level=1)).to_have_text("Method: MonoVIO")
+        bibtex = page.locator("#bibtex").inner_text()
+        assert bibtex.startswith("@misc{drivebench") and "title = {MonoVIO}" in bibtex
+        assert page.get_by_role("cell", name=re.compile(r"^1 of 4$")).count() == 1  # first of the four
+        page.get_by_role("button", name="Copy BibTeX").click()
+        expect(page.locator(".copy-status")).to_have_text("Copied.")
+        assert page.evaluate("navigator.clipboard.readText()") == bibtex
+        _check_accessibility(page)
+        strict(page, method_path)
+        _shoot(page, "method", "laptop", full_page=True)
+        page.set_viewport_size(PHONE)
+        page.goto(site.url + method_path)
+        assert page.evaluate("document.documentElement.scrollWidth") <= PHONE["width"]
+        _check_accessibility(page)
+        _shoot(page, "method", "phone")
+        page.set_viewport_size(LAPTOP)
+
+        # The admin: log in, verify MonoVIO's entry on the admin page, see the badge on the board.
+        page.goto(site.url + "/account/login?next=/admin")
+        page.get_by_label("User name or e-mail").fill("root")
+        page.get_by_label("Password").fill("correct horse battery staple")
+        page.get_by_role("button", name="Log in").click()
+        page.wait_for_url(re.compile(r"/admin$"))
+        _check_accessibility(page)
+        strict(page, "/admin")
+        row = page.locator("table.admin tr", has=page.get_by_role("link", name="MonoVIO", exact=True))
+        submission_id = row.locator("td").first.inner_text().strip()
+        row.get_by_role("button", name=f"verify submission {submission_id}", exact=True).click()
+        page.wait_for_url(re.compile(r"notice="))
+        expect(page.locator("#notice")).to_have_text(f"submission {submission_id} verified")
+        _shoot(page, "admin", "laptop")
+        page.goto(site.url + "/leaderboards/odometry")
+        board_row = page.locator(
+            "table.board tbody tr", has=page.get_by_role("link", name="MonoVIO", exact=True)
+        )
+        expect(board_row.locator(".badge.verified")).to_have_text("verified")
+        assert page.locator("table.board .badge.verified").count() == 1
+        page.set_viewport_size(PHONE)
+        page.goto(site.url + "/admin")
+        _check_accessibility(page)
+        _shoot(page, "admin", "phone")
         assert errors == []
     finally:
         context.close()
