@@ -362,6 +362,37 @@ def test_method_page_from_the_board_with_bibtex_then_an_admin_verifies_the_entry
         page.goto(site.url + "/admin")
         _check_accessibility(page)
         _shoot(page, "admin", "phone")
+        page.set_viewport_size(LAPTOP)
+
+        # The owner gives the method a citation of its own on "my methods"; the page shows it.
+        page.get_by_role("button", name="Log out").click()
+        page.wait_for_url(site.url + "/")
+        page.goto(site.url + "/account/login?next=/account/methods")
+        page.get_by_label("User name or e-mail").fill("carla")
+        page.get_by_label("Password").fill("password-123")
+        page.get_by_role("button", name="Log in").click()
+        page.wait_for_url(re.compile(r"/account/methods$"))
+        _check_accessibility(page)
+        strict(page, "/account/methods")
+        own = "@inproceedings{carla2026monovio,\n  title = {{MonoVIO}: planar VIO},\n  year = 2026\n}"
+        section = page.locator(
+            "section.method-edit", has=page.get_by_role("link", name="MonoVIO", exact=True)
+        )
+        section.get_by_label("BibTeX").fill("@article{broken, title = {open")
+        section.get_by_role("button", name="Save MonoVIO").click()
+        expect(page.locator("#form-error")).to_contain_text("a '{' is never closed")
+        # The refusal is a 422 page, which the browser logs; nothing else may be logged.
+        refused = [e for e in errors if "status of 422" in e]
+        assert len(refused) == 1
+        errors.remove(refused[0])
+        section = page.locator(
+            "section.method-edit", has=page.get_by_role("link", name="MonoVIO", exact=True)
+        )
+        section.get_by_label("BibTeX").fill(own)
+        section.get_by_role("button", name="Save MonoVIO").click()
+        page.wait_for_url(re.compile(r"saved="))
+        page.goto(site.url + method_path)
+        assert page.locator("#bibtex").inner_text() == own
         assert errors == []
     finally:
         context.close()
