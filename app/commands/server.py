@@ -217,7 +217,26 @@ def run_submissions(args: argparse.Namespace) -> int:
 
 
 #: `drivebench methods edit` options and the API fields they set.
-METHOD_FIELDS = ("description", "setting", "runtime_s", "hardware", "paper_url", "code_url", "monocular")
+METHOD_FIELDS = (
+    "description",
+    "setting",
+    "runtime_s",
+    "hardware",
+    "paper_url",
+    "code_url",
+    "monocular",
+    "bibtex",
+)
+
+
+def _read_bibtex(path: str) -> str:
+    """The text of `--bibtex FILE` (the server checks it is one entry; an empty file removes it)."""
+    from pathlib import Path
+
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: cannot read the BibTeX file ({exc})") from exc
 
 
 def run_methods(args: argparse.Namespace) -> int:
@@ -230,6 +249,8 @@ def run_methods(args: argparse.Namespace) -> int:
             print(format_methods(client.methods()))
             return 0
         changes = {key: getattr(args, key) for key in METHOD_FIELDS if getattr(args, key) is not None}
+        if "bibtex" in changes:
+            changes["bibtex"] = _read_bibtex(changes["bibtex"])
         if not changes:
             raise UserError(f"methods edit: nothing to change (give one of {', '.join(_method_flags())})")
         body = client.update_method(args.id, changes)
@@ -367,5 +388,10 @@ def register(subparsers: Any) -> None:
     edit.add_argument("--paper-url", dest="paper_url")
     edit.add_argument("--code-url", dest="code_url")
     edit.add_argument("--monocular", action=argparse.BooleanOptionalAction, default=None)
+    edit.add_argument(
+        "--bibtex",
+        metavar="FILE",
+        help="a file with one BibTeX entry citing the method (empty file: remove it)",
+    )
     _client_options(edit, nested=True)
     edit.set_defaults(handler=run_methods)

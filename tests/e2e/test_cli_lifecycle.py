@@ -156,6 +156,13 @@ def test_the_whole_lifecycle_from_the_cli(served: tuple[Serve, Shell], alice: st
     assert "updated: code_url, setting" in edited
     again = shell.ok("methods", "list", token=alice)
     assert "mono+IMU" in again and "https://example.org/vio" in again
+    citation = shell.cwd / "alice-vio.bib"
+    citation.write_text("@misc{alice2026, title = {alice-vio}}\n", encoding="utf-8")
+    assert "updated: bibtex" in shell.ok("methods", "edit", method_id, "--bibtex", str(citation), token=alice)
+    method = httpx.get(
+        f"{serve.url}/api/v1/methods/{method_id}", headers={"Authorization": f"Bearer {alice}"}, timeout=30
+    ).json()
+    assert method["bibtex"] == "@misc{alice2026, title = {alice-vio}}"
 
     assert "withdrawn" in shell.ok("withdraw", str(sid), token=alice)
     mine = shell.ok("submissions", "--track", "odometry", token=alice)
