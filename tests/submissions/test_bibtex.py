@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from app.submissions.bibtex import MAX_BIBTEX_CHARS, check_bibtex, generated_bibtex
 
@@ -64,3 +66,15 @@ def test_a_generated_entry_passes_the_checker_whatever_the_names() -> None:
         "  year = {2026},\n  note = {n}\n}"
     )
     assert check_bibtex(entry) == entry
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.text(alphabet=st.sampled_from('@{}()",=# \n\tabkK0_-.:x'), max_size=80))
+def test_any_text_is_an_entry_or_a_value_error_never_a_crash(text: str) -> None:
+    try:
+        checked = check_bibtex(text)
+    except ValueError as exc:
+        assert str(exc).startswith("BibTeX line ")
+    else:
+        assert checked == text.strip()
+        assert checked == "" or check_bibtex(checked) == checked
