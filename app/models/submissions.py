@@ -149,6 +149,8 @@ class Submission(Base):
         CheckConstraint(f"status IN ({_STATUS_SQL})", name="status"),
         Index("ix_submissions_status_queued_at", "status", "queued_at"),
         Index("ix_submissions_user_id_track_id_created_at", "user_id", "track_id", "created_at"),
+        # The status figures: finished in the last hour/day, the last 100 scored (median wait).
+        Index("ix_submissions_finished_at", "finished_at"),
     )
 
     id: Mapped[int] = mapped_column(primary_key=True)

@@ -1,4 +1,5 @@
-"""Methods carry a BibTeX entry (the owner's citation; empty: the pages generate an @misc entry).
+"""Methods carry a BibTeX entry (the owner's citation; empty: the pages generate an @misc entry),
+and submissions are indexed by finish time (the status page's throughput and median wait).
 
 Revision ID: 0006_method_citation
 Revises: 0005_read_model
@@ -20,8 +21,10 @@ def upgrade() -> None:
     # server_default fills existing rows: no method has a citation of its own yet.
     with op.batch_alter_table("methods", schema=None) as batch_op:
         batch_op.add_column(sa.Column("bibtex", sa.Text(), server_default="", nullable=False))
+    op.create_index("ix_submissions_finished_at", "submissions", ["finished_at"], unique=False)
 
 
 def downgrade() -> None:
+    op.drop_index("ix_submissions_finished_at", table_name="submissions")
     with op.batch_alter_table("methods", schema=None) as batch_op:
         batch_op.drop_column("bibtex")
