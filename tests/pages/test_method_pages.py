@@ -217,3 +217,18 @@ def test_the_api_reads_and_checks_bibtex_like_the_form(web: Any, tiny: Session) 
     cleared = web.patch(f"/api/v1/methods/{method_id}", headers=headers, json={"bibtex": "  "})
     assert cleared.status_code == 200 and cleared.json()["bibtex"] == ""
     assert tiny.scalars(select(Submission)).first() is not None
+
+
+def test_home_submission_and_account_pages_link_the_method_page(web: Any, tiny: Session) -> None:
+    alice = make_user(tiny, "alice")
+    sub = scored(tiny, alice, "alpha")
+    ghost = scored(tiny, alice, "ghost", anonymous=True)
+    method_id, ghost_id = _method_id(tiny, "alpha"), _method_id(tiny, "ghost")
+    link = f'<a href="/methods/{method_id}">alpha</a>'
+    home = web.get("/").text
+    assert link in home and f"/methods/{ghost_id}" not in home
+    assert link in web.get(f"/submissions/{sub}").text
+    assert f"/methods/{ghost_id}" not in web.get(f"/submissions/{ghost}").text  # others: no link
+    log_in(web)
+    assert f'<a href="/methods/{ghost_id}">ghost</a>' in web.get(f"/submissions/{ghost}").text  # the owner
+    assert link in web.get("/account").text
