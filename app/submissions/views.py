@@ -19,10 +19,12 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
+from app.accounts.service import require_admin
 from app.benchmarks.repository import BenchmarkRepository
 from app.benchmarks.service import get_track
 from app.core import storage
-from app.models import Method, SessionResult, Submission, User, utcnow
+from app.core.errors import BadRequest
+from app.models import Method, SessionResult, Submission, SubmissionStatus, User, utcnow
 from app.plots.figures import figure_alt
 from app.scoring import SCORER_VERSION
 from app.submissions import service
@@ -307,6 +309,87 @@ def my_submissions(db: Session, user: User, *, track: str | None = None) -> tupl
     )
 
 
+# ---- moderation ----------------------------------------------------------------------------------
+
+ADMIN_PAGE_SIZE = 50
+
+
+@dataclass(frozen=True)
+class ModerationRowView:
+    id: int
+    status: str
+    error: str | None
+    track: str
+    method_id: int
+    method_name: str
+    owner: str
+    published: bool
+    anonymous: bool
+    hidden: bool
+    flagged: bool
+    verified: bool
+    is_baseline: bool
+    created_at: datetime
+    finished_at: datetime | None
+
+
+@dataclass(frozen=True)
+class ModerationPageView:
+    rows: tuple[ModerationRowView, ...]
+    total: int
+    page: int
+    pages: int
+    statuses: tuple[str, ...]  # what the status filter offers
+
+
+def moderation_page(
+    db: Session,
+    admin: User,
+    *,
+    status: str | None = None,
+    track: str | None = None,
+    flagged: bool | None = None,
+    page: int = 1,
+    per_page: int = ADMIN_PAGE_SIZE,
+) -> ModerationPageView:
+    """Admins: one page of every submission (private ones included), newest first, filtered by
+    status, track and the flagged mark. An unknown status or track is a 4xx naming the known ones."""
+    require_admin(admin)
+    statuses = tuple(s.value for s in SubmissionStatus)
+    if status is not None and status not in statuses:
+        raise BadRequest(f"no status {status!r} (statuses: {', '.join(statuses)})", code="bad_filter")
+    track_id = get_track(db, track).id if track else None
+    rows, total = SubmissionRepository(db).moderation_page(
+        status=status, track_id=track_id, flagged=flagged, limit=per_page, offset=(page - 1) * per_page
+    )
+    return ModerationPageView(
+        rows=tuple(
+            ModerationRowView(
+                id=sub.id,
+                status=str(sub.status),
+                error=sub.error,
+                track=track_name,
+                method_id=sub.method_id,
+                method_name=method_name,
+                owner=owner,
+                published=sub.published,
+                anonymous=sub.anonymous,
+                hidden=sub.hidden,
+                flagged=sub.flagged,
+                verified=sub.verified,
+                is_baseline=sub.is_baseline,
+                created_at=sub.created_at,
+                finished_at=sub.finished_at,
+            )
+            for sub, track_name, method_name, owner in rows
+        ),
+        total=total,
+        page=page,
+        pages=max(1, -(-total // per_page)),
+        statuses=statuses,
+    )
+
+
 # ---- methods -------------------------------------------------------------------------------------
 
 
@@ -321,6 +404,9 @@ class MethodView:
     hardware: str
     paper_url: str
     code_url: str
+    bibtex: str  # the owner's entry, "" when none was given
+    user_id: int
+    owner: str
 
 
 def _method_view(method: Method) -> MethodView:
@@ -334,6 +420,9 @@ def _method_view(method: Method) -> MethodView:
         hardware=method.hardware,
         paper_url=method.paper_url,
         code_url=method.code_url,
+        bibtex=method.bibtex,
+        user_id=method.user_id,
+        owner=method.user.name,
     )
 
 
@@ -369,19 +458,37 @@ def update_method(db: Session, method_id: int, user: User, changes: Mapping[str,
 # ---- the queue -----------------------------------------------------------------------------------
 
 
+#: The status page's median time from upload to score is over the submissions scored in this
+#: window, and (a second figure that still says something on a quiet day) over the last this many.
+MEDIAN_WINDOW = timedelta(hours=24)
+MEDIAN_LAST = 100
+
+
 @dataclass(frozen=True)
 class QueueStatusView:
     submissions: dict[str, int]  # status -> count, every status present
     finished_last_hour: int
     finished_last_day: int
+    # Median seconds from upload to score (first scorings only; None: none to take it over).
+    median_upload_to_score_s_last_day: float | None
+    scored_last_day: int  # how many the median above is over
+    median_upload_to_score_s_last_100: float | None
+    scored_last_100: int  # how many the median above is over (at most MEDIAN_LAST)
 
 
 def queue_status(db: Session, *, now: datetime | None = None) -> QueueStatusView:
-    """Counts per status and the number finished in the last hour and day (the status page)."""
+    """Counts per status, the number finished in the last hour and day, and the median time from
+    upload to score over the last 24 h and over the last 100 scored submissions (the status page;
+    `SubmissionRepository.upload_to_score_medians` says which submissions count)."""
     now = now or utcnow()
     repo = SubmissionRepository(db)
+    median_day, n_day, median_last, n_last = repo.upload_to_score_medians(now - MEDIAN_WINDOW, MEDIAN_LAST)
     return QueueStatusView(
         submissions=repo.count_by_status(),
         finished_last_hour=repo.finished_since(now - timedelta(hours=1)),
         finished_last_day=repo.finished_since(now - timedelta(days=1)),
+        median_upload_to_score_s_last_day=median_day,
+        scored_last_day=n_day,
+        median_upload_to_score_s_last_100=median_last,
+        scored_last_100=n_last,
     )
