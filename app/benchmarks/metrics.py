@@ -24,6 +24,7 @@ Pure: the standard library and `TrackKind` only, so the CLI client can import it
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
@@ -56,6 +57,53 @@ def lookup(data: Any, path: KeyPath) -> Any:
     return node
 
 
+class Pooling(StrEnum):
+    """How scoring pools a metric's session values into the entry's aggregate (DESIGN §4-§5): what
+    the rank-confidence bootstrap recomputes on every resample of the sessions. `v` is the session
+    value at `SessionPooling.value`, `w` its weight at `SessionPooling.weight`; sessions without a
+    value (failed, or undefined there, e.g. s_PRF) are left out, as scoring leaves them out."""
+
+    MEAN = "mean"  # Σ v / (number of sessions with a value)
+    MEDIAN = "median"  # the median of the session values
+    WEIGHTED_MEAN = "weighted_mean"  # Σ w·v / Σ w: the mean over the items (segments) of all sessions
+    ROOT_MEAN_SQUARE = "rms"  # sqrt(Σ w·v² / Σ w): an RMSE (v) over all w items of all sessions
+    RATIO_OF_SUMS = "ratio_of_sums"  # Σ v / Σ w: e.g. Σ N_tp / Σ L
+
+
+WILDCARD = "*"
+"""A `SessionPooling.weight` step that sums the rest of the path over every item of a list."""
+
+
+@dataclass(frozen=True)
+class SessionPooling:
+    """Where a metric's sufficient statistics are in one session's stored result and how they pool."""
+
+    how: Pooling
+    value: KeyPath
+    weight: KeyPath | None = None  # WEIGHTED_MEAN, ROOT_MEAN_SQUARE, RATIO_OF_SUMS
+
+    def __post_init__(self) -> None:
+        needs_weight = self.how not in (Pooling.MEAN, Pooling.MEDIAN)
+        if needs_weight != (self.weight is not None):
+            raise ValueError(f"pooling {self.how}: weight {'required' if needs_weight else 'not used'}")
+
+
+def session_number(result: Any, path: KeyPath) -> float | None:
+    """The finite number at `path` in one session's result (a `WILDCARD` step sums over a list's
+    items); None when it is missing, not a number or not finite."""
+    if WILDCARD in path:
+        star = path.index(WILDCARD)
+        items = lookup(result, path[:star])
+        if not isinstance(items, list | tuple):
+            return None
+        parts = [session_number(item, path[star + 1 :]) for item in items]
+        return None if any(p is None for p in parts) else float(sum(p for p in parts if p is not None))
+    value = lookup(result, path)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    return float(value) if math.isfinite(value) else None
+
+
 @dataclass(frozen=True)
 class Metric:
     key: str
@@ -67,6 +115,8 @@ class Metric:
     source: KeyPath | None = None
     session: KeyPath | None = None
     stored: KeyPath = ()  # () stands for (key,)
+    # How the aggregate pools the sessions (every rankable metric has one: the rank confidence).
+    pooling: SessionPooling | None = None
 
     def __post_init__(self) -> None:
         if not self.stored:
@@ -118,6 +168,8 @@ POOLED_STRICT = "pooled_strict"
 RECALL_THRESHOLDS = ((0.25, 2.0), (0.5, 5.0), (5.0, 10.0))
 
 _LOWER, _HIGHER = Better.LOWER, Better.HIGHER
+# A session's drift segments, all lengths: the weight of its drift in the pooled mean (§4.6).
+_SEGMENTS: KeyPath = ("drift", "per_length", WILDCARD, "segments")
 
 _TRAJECTORY_METRICS = (
     Metric(
@@ -129,6 +181,7 @@ _TRAJECTORY_METRICS = (
         "by default), pooled over all segments of all sessions (§4.6)",
         source=("pooled", "drift", "t_err_pct"),
         session=("drift", "t_err_pct"),
+        pooling=SessionPooling(Pooling.WEIGHTED_MEAN, ("drift", "t_err_pct"), _SEGMENTS),
     ),
     Metric(
         "r_err_deg_per_m",
@@ -138,6 +191,7 @@ _TRAJECTORY_METRICS = (
         "drift: rotation error per segment length, pooled like t_err (§4.6)",
         source=("pooled", "drift", "r_err_deg_per_m"),
         session=("drift", "r_err_deg_per_m"),
+        pooling=SessionPooling(Pooling.WEIGHTED_MEAN, ("drift", "r_err_deg_per_m"), _SEGMENTS),
     ),
     Metric(
         "ate_rmse_m",
@@ -147,6 +201,7 @@ _TRAJECTORY_METRICS = (
         "absolute trajectory error after alignment: RMSE per session, mean over sessions (§4.4)",
         source=("pooled", "ate", "rmse_mean"),
         session=("ate", "trans", "rmse"),
+        pooling=SessionPooling(Pooling.MEAN, ("ate", "trans", "rmse")),
     ),
     Metric(
         "ate_median_m",
@@ -155,6 +210,7 @@ _TRAJECTORY_METRICS = (
         _LOWER,
         "median over sessions of the per-session ATE RMSE (§4.4)",
         source=("pooled", "ate", "rmse_median"),
+        pooling=SessionPooling(Pooling.MEDIAN, ("ate", "trans", "rmse")),
     ),
     Metric(
         "ate_rot_deg",
@@ -173,6 +229,7 @@ _TRAJECTORY_METRICS = (
         "relative translation error over Δ (2 s by default), RMSE over all pairs (§4.5)",
         source=("pooled", "rpe", "trans", "rmse"),
         session=("rpe", "trans", "rmse"),
+        pooling=SessionPooling(Pooling.ROOT_MEAN_SQUARE, ("rpe", "trans", "rmse"), ("rpe", "trans", "n")),
     ),
     Metric(
         "rre_deg",
@@ -182,6 +239,7 @@ _TRAJECTORY_METRICS = (
         "relative rotation error over Δ, RMSE over all pairs (§4.5)",
         source=("pooled", "rpe", "rot_deg", "rmse"),
         session=("rpe", "rot_deg", "rmse"),
+        pooling=SessionPooling(Pooling.ROOT_MEAN_SQUARE, ("rpe", "rot_deg", "rmse"), ("rpe", "rot_deg", "n")),
     ),
     # The lengths have always been published as "higher is better"; the API keeps that.
     Metric(
@@ -231,6 +289,7 @@ _PLACEREC_METRICS = (
         "true positives per metre of reference path, pooled: sum of N_tp / sum of L (§4.8)",
         source=("paper", "n_tp_per_m"),
         session=("n_tp_per_m",),
+        pooling=SessionPooling(Pooling.RATIO_OF_SUMS, ("n_tp",), ("length_m",)),
     ),
     Metric(
         "n_tp_per_s",
@@ -240,6 +299,7 @@ _PLACEREC_METRICS = (
         "true positives per second of reference time, pooled: sum of N_tp / sum of t_n (§4.8)",
         source=("paper", "n_tp_per_s"),
         session=("n_tp_per_s",),
+        pooling=SessionPooling(Pooling.RATIO_OF_SUMS, ("n_tp",), ("duration_s",)),
     ),
     Metric(
         "s_prf",
@@ -250,6 +310,7 @@ _PLACEREC_METRICS = (
         "(eq. 6), mean over the session pairs where it is defined (§4.8)",
         source=("paper", "s_prf_mean"),
         session=("s_prf",),
+        pooling=SessionPooling(Pooling.MEAN, ("s_prf",)),
     ),
     Metric(
         "n_p",
@@ -450,6 +511,7 @@ TRACKS: Mapping[TrackKind, TrackMetrics] = MappingProxyType(
                     "s_prf",
                     "n_p",
                     "n_fp",
+                    "n_tp",
                     "strict_n_tp_per_m",
                     "recall_0",
                     "recall_1",
@@ -457,7 +519,7 @@ TRACKS: Mapping[TrackKind, TrackMetrics] = MappingProxyType(
                 )
             ),
             session_columns=tuple(
-                _session_column(k) for k in ("n_tp_per_m", "n_tp_per_s", "s_prf", "n_p", "n_fp")
+                _session_column(k) for k in ("n_tp_per_m", "n_tp_per_s", "s_prf", "n_p", "n_fp", "n_tp")
             ),
             rankable=("n_tp_per_m", "n_tp_per_s", "s_prf"),
             session_rank_by=None,

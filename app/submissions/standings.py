@@ -2,13 +2,15 @@
 
 Each submission with results has one `LeaderboardEntry` (and one `LeaderboardSessionEntry` per
 session of its track) that records which aggregate it is ranked on — its results for the current
-ground-truth version and the running scorer version when they exist, otherwise its most recent
-ones — with the ordering key and the flat column values. The choice changes only when results are
-written or deleted (scoring, re-scoring) or when the versions change (a new ground truth is loaded,
-a new scorer version runs): `refresh_submission` runs in the transaction that writes results, and
-`ensure_current` rebuilds the boards whose versions moved (at API start-up, after `dataset load`,
-before `rescore`). Visibility (published, hidden, status, expiry) and the method's metadata are read
-through joins, so those changes need no refresh. Nothing here commits.
+ground-truth version and the running scorer version when they exist, otherwise its most recent ones
+— with the ordering key, the flat column values and the rank confidence of the ranking metric
+(`app.submissions.confidence`, computed here from the session results, never at read time). The
+choice changes only when results are written or deleted (scoring, re-scoring) or when the versions
+change (a new ground truth is loaded, a new scorer version runs): `refresh_submission` runs in the
+transaction that writes results, and `ensure_current` rebuilds the boards whose versions moved (at
+API start-up, after `dataset load`, before `rescore`). Visibility (published, hidden, status,
+expiry) and the method's metadata are read through joins, so those changes need no refresh. Nothing
+here commits.
 """
 
 from __future__ import annotations
@@ -22,11 +24,12 @@ from sqlalchemy.orm import Session
 
 from app.benchmarks import service as benchmarks
 from app.benchmarks.kinds import TrackKind
-from app.benchmarks.metrics import COLUMNS, METRICS, SESSION_COLUMNS, TRACKS
+from app.benchmarks.metrics import COLUMNS, METRICS, ROBUSTNESS, SESSION_COLUMNS, TRACKS
 from app.benchmarks.repository import BenchmarkRepository
 from app.models import AggregateResult, SessionResult, Submission, Track
 from app.models.leaderboard import LeaderboardBasis, LeaderboardEntry, LeaderboardSessionEntry
 from app.scoring import SCORER_VERSION
+from app.submissions import confidence
 from app.submissions.repository import shown_aggregates
 
 # Rows per IN (...) list: far below SQLite's bound-parameter limit.
@@ -104,8 +107,14 @@ def _write(db: Session, track: Track, chosen: list[tuple[AggregateResult, Any]])
     kind = TrackKind(track.kind)
     spec = benchmarks.track_spec(track)
     higher = spec.higher_is_better
+    session_ids = [e.session_id for e in BenchmarkRepository(db).track_entries(track.id)]
+    results = _session_results(db, chosen)
+    intervals = confidence.rank_intervals(
+        spec.rank_by,
+        [_ok_results(results.get(aggregate.submission_id, {}), session_ids) for aggregate, _ in chosen],
+    )
     entries = []
-    for aggregate, created_at in chosen:
+    for (aggregate, created_at), interval in zip(chosen, intervals, strict=True):
         order = ordering(aggregate.rank_value, higher)
         entries.append(
             {
@@ -122,15 +131,18 @@ def _write(db: Session, track: Track, chosen: list[tuple[AggregateResult, Any]])
                 "n_sessions": aggregate.n_sessions,
                 "n_failed": aggregate.n_failed,
                 "columns": {c.key: c.value(aggregate.metrics) for c in COLUMNS[kind]},
+                "ci_low": interval.low,
+                "ci_high": interval.high,
+                "ci_note": interval.note,
+                "robustness": _robustness(kind, aggregate.metrics),
             }
         )
-    db.execute(insert(LeaderboardEntry), entries)
+    for start in range(0, len(entries), CHUNK * 4):
+        db.execute(insert(LeaderboardEntry), entries[start : start + CHUNK * 4])
 
     columns = SESSION_COLUMNS[kind]
     rank_key = TRACKS[kind].session_rank_key(spec.rank_by)
     session_higher = METRICS[rank_key].higher_is_better
-    session_ids = [e.session_id for e in BenchmarkRepository(db).track_entries(track.id)]
-    results = _session_results(db, chosen)
     rows = []
     for aggregate, created_at in chosen:
         per_session = results.get(aggregate.submission_id, {})
@@ -155,6 +167,20 @@ def _write(db: Session, track: Track, chosen: list[tuple[AggregateResult, Any]])
             )
     for start in range(0, len(rows), CHUNK * 4):
         db.execute(insert(LeaderboardSessionEntry), rows[start : start + CHUNK * 4])
+
+
+def _ok_results(per_session: dict[int, Any], session_ids: list[int]) -> list[dict[str, Any] | None]:
+    """The entry's result per session of the track, in track order (None: failed or missing)."""
+    rows = [per_session.get(session_id) for session_id in session_ids]
+    return [row.metrics if row is not None and row.ok else None for row in rows]
+
+
+def _robustness(kind: TrackKind, metrics: dict[str, Any]) -> dict[str, Any] | None:
+    """A mapping entry's robustness curve (thresholds and fractions), for the board's figure."""
+    if kind is not TrackKind.MAPPING:
+        return None
+    curve = metrics.get(ROBUSTNESS)
+    return dict(curve) if isinstance(curve, dict) else None
 
 
 def _delete(db: Session, submission_ids: Sequence[int]) -> None:

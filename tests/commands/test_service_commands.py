@@ -26,7 +26,7 @@ def test_admin_commands_set_up_a_working_service(
     env: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     assert main(["db", "upgrade"]) == 0
-    assert capsys.readouterr().out.strip() == "database at revision 0005_read_model"
+    assert capsys.readouterr().out.strip() == "database at revision 0006_rank_confidence"
     engine = create_engine(env)
     assert "submissions" in inspect(engine).get_table_names()
     bench = write_tiny_benchmark(tmp_path / "bench")
