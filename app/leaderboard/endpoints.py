@@ -91,6 +91,8 @@ def _csv_row(entry: dict[str, Any], keys: list[str]) -> list[Any]:
         entry["setting"],
         entry["complete"],
         *("" if metrics.get(k) is None else repr(metrics[k]) for k in keys),
+        *("" if entry[k] is None else repr(entry[k]) for k in ("ci_low", "ci_high")),
+        entry["tied_with_above"],
     ]
 
 
@@ -107,7 +109,8 @@ def export_leaderboard_csv(
     setting: Annotated[str | None, Query(max_length=100)] = None,
 ) -> StreamingResponse:
     """The whole published leaderboard as CSV (rank, method, owner, setting, complete, then every
-    column), streamed a page at a time: each page is read in a short session of its own."""
+    column, then the rank interval of the ranking metric and the tie mark), streamed a page at a
+    time: each page is read in a short session of its own."""
     head = service.leaderboard(db, track, viewer=user, setting=setting, limit=1)
     keys = [c["key"] for c in head["columns"]]
     database = get_database(request)
@@ -121,7 +124,22 @@ def export_leaderboard_csv(
             return entries
 
     async def body() -> AsyncIterator[str]:
-        yield _csv_lines([["rank", "submission_id", "method", "owner", "setting", "complete", *keys]])
+        yield _csv_lines(
+            [
+                [
+                    "rank",
+                    "submission_id",
+                    "method",
+                    "owner",
+                    "setting",
+                    "complete",
+                    *keys,
+                    "ci_low",
+                    "ci_high",
+                    "tied_with_above",
+                ]
+            ]
+        )
         offset = 0
         while True:
             async with db_slot_context(request):

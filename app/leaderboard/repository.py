@@ -37,6 +37,17 @@ _ROW_COLUMNS = (
 )
 
 
+def _above_columns() -> tuple[Any, ...]:
+    """The rank interval of the entry ranked directly above each row (NULL for the first), among
+    the entries the reader sees: a window over rank order, computed before OFFSET/LIMIT and
+    independent of the page's own ORDER BY, so it is right on every page and in every sort order."""
+    order = LeaderboardEntry.rank_order()
+    return (
+        func.lag(LeaderboardEntry.ci_low).over(order_by=order).label("above_ci_low"),
+        func.lag(LeaderboardEntry.ci_high).over(order_by=order).label("above_ci_high"),
+    )
+
+
 @dataclass(frozen=True)
 class BoardQuery:
     """Which entries of a track a reader sees: published ones (plus every one of
@@ -77,9 +88,15 @@ class LeaderboardRepository:
         return int(self.db.scalar(self._visible(query, q)) or 0)
 
     def page(self, q: BoardQuery, *, limit: int | None, offset: int) -> Sequence[Any]:
-        """Board rows in rank order: (LeaderboardEntry, gt version number, *_ROW_COLUMNS)."""
+        """Board rows in rank order: (LeaderboardEntry, gt version number, *_ROW_COLUMNS,
+        *_ABOVE_COLUMNS)."""
         query = (
-            select(LeaderboardEntry, GroundTruthVersion.number.label("gt_number"), *_ROW_COLUMNS)
+            select(
+                LeaderboardEntry,
+                GroundTruthVersion.number.label("gt_number"),
+                *_ROW_COLUMNS,
+                *_above_columns(),
+            )
             .join(Submission, Submission.id == LeaderboardEntry.submission_id)
             .join(GroundTruthVersion, GroundTruthVersion.id == LeaderboardEntry.gt_version_id)
             .join(User, User.id == Submission.user_id)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any, Literal
 
-from pydantic import BaseModel
+from pydantic import BaseModel, Field
 
 
 class ColumnRead(BaseModel):
@@ -44,6 +44,23 @@ class LeaderboardEntry(BaseModel):
     scorer_version: str | None = None
     current_versions: bool = True
     rescoring: bool = False
+    # Rank confidence (DESIGN §7, defined on /metrics): the ranking metric's bootstrap interval.
+    ci_low: float | None = Field(
+        None,
+        description="2.5th percentile of the ranking metric over 2000 bootstrap resamples of the "
+        "entry's sessions (fixed seed); null when there is no interval (see ci_note)",
+    )
+    ci_high: float | None = Field(
+        None, description="97.5th percentile of the same resamples; null when there is no interval"
+    )
+    ci_note: str | None = Field(
+        None, description="why the entry has no interval (one session, undefined in some resamples)"
+    )
+    tied_with_above: bool = Field(
+        False,
+        description="statistically tied: this entry's interval overlaps the interval of the entry "
+        "ranked directly above it on this board (false when either has no interval)",
+    )
 
 
 class LeaderboardRead(BaseModel):

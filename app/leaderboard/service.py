@@ -33,6 +33,7 @@ from app.leaderboard.repository import BoardQuery, LeaderboardRepository
 from app.models import ACTIVE_STATUSES, User, utcnow
 from app.models.leaderboard import LeaderboardEntry, LeaderboardSessionEntry
 from app.scoring import SCORER_VERSION
+from app.scoring.bootstrap import intervals_overlap
 
 ACTIVE_VALUES = frozenset(s.value for s in ACTIVE_STATUSES)
 
@@ -79,7 +80,11 @@ def leaderboard(
     rows = repo.page(query, limit=limit, offset=offset)
     current_id = version.id if version is not None else None
     entries = [
-        _entry(row[0], row, rank, viewer, current_id) for rank, row in enumerate(rows, start=offset + 1)
+        {
+            **_entry(row[0], row, rank, viewer, current_id),
+            **_confidence(row[0], row.above_ci_low, row.above_ci_high),
+        }
+        for rank, row in enumerate(rows, start=offset + 1)
     ]
     return {
         "track": track.name,
@@ -139,6 +144,26 @@ def _entry(
     }
 
 
+def _confidence(entry: LeaderboardEntry, above_low: float | None, above_high: float | None) -> dict[str, Any]:
+    """The entry's rank interval and whether it overlaps the interval of the entry ranked directly
+    above it (`tied_with_above`; False when either has no interval)."""
+    return {
+        "ci_low": entry.ci_low,
+        "ci_high": entry.ci_high,
+        "ci_note": entry.ci_note,
+        "tied_with_above": intervals_overlap(entry.ci_low, entry.ci_high, above_low, above_high),
+    }
+
+
+# The per-session boards rank one session: a bootstrap over one session has nothing to resample.
+_NO_SESSION_INTERVAL = {
+    "ci_low": None,
+    "ci_high": None,
+    "ci_note": "a per-session board ranks one session: no interval",
+    "tied_with_above": False,
+}
+
+
 def session_leaderboard(
     db: Session,
     track_name: str,
@@ -172,6 +197,7 @@ def session_leaderboard(
         entries.append(
             {
                 **_entry(row[1], row, rank, viewer, current_id),
+                **_NO_SESSION_INTERVAL,
                 "metrics": dict(session_entry.columns),
                 "rank_value": session_entry.rank_value,
                 "complete": not session_entry.incomplete,

@@ -89,7 +89,7 @@ class LeaderboardEntry(_RankOrder, Base):
     ci_high: Mapped[float | None] = mapped_column(Float)
     ci_note: Mapped[str | None] = mapped_column(String(200))
     # Mapping tracks: the aggregate's robustness curve (ATE thresholds, fraction of sessions below).
-    robustness: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    robustness_curve: Mapped[dict[str, Any] | None] = mapped_column(JSON)
 
 
 class LeaderboardSessionEntry(_RankOrder, Base):

@@ -22,7 +22,11 @@ from app.submissions import views as submission_views
 router = APIRouter(include_in_schema=False)
 
 TOP_ENTRIES_ON_HOME = 3
-METRIC_DOCS = (ROOT / "docs" / "metrics.md", ROOT / "docs" / "metrics-placerec.md")
+METRIC_DOCS = (
+    ROOT / "docs" / "metrics.md",
+    ROOT / "docs" / "metrics-placerec.md",
+    ROOT / "docs" / "metrics-ranking.md",
+)
 
 
 @router.get("/", response_class=HTMLResponse)

@@ -134,7 +134,7 @@ def _write(db: Session, track: Track, chosen: list[tuple[AggregateResult, Any]])
                 "ci_low": interval.low,
                 "ci_high": interval.high,
                 "ci_note": interval.note,
-                "robustness": _robustness(kind, aggregate.metrics),
+                "robustness_curve": _robustness(kind, aggregate.metrics),
             }
         )
     for start in range(0, len(entries), CHUNK * 4):

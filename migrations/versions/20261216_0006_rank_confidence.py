@@ -27,14 +27,14 @@ def upgrade() -> None:
         batch.add_column(sa.Column("ci_low", sa.Float(), nullable=True))
         batch.add_column(sa.Column("ci_high", sa.Float(), nullable=True))
         batch.add_column(sa.Column("ci_note", sa.String(length=200), nullable=True))
-        batch.add_column(sa.Column("robustness", sa.JSON(), nullable=True))
+        batch.add_column(sa.Column("robustness_curve", sa.JSON(), nullable=True))
     # Every board is rebuilt (backfilled) on the next ensure_current.
     op.execute("DELETE FROM leaderboard_bases")
 
 
 def downgrade() -> None:
     with op.batch_alter_table("leaderboard_entries") as batch:
-        batch.drop_column("robustness")
+        batch.drop_column("robustness_curve")
         batch.drop_column("ci_note")
         batch.drop_column("ci_high")
         batch.drop_column("ci_low")
