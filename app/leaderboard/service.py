@@ -102,6 +102,50 @@ def leaderboard(
     }
 
 
+LEADING_CURVES = 5
+
+
+def robustness_curves(
+    db: Session,
+    track_name: str,
+    *,
+    viewer: User | None = None,
+    setting: str | None = None,
+    include_mine: bool = False,
+    now: datetime | None = None,
+    leading: int = LEADING_CURVES,
+) -> dict[str, Any] | None:
+    """The robustness curves of a mapping track's `leading` entries ranked first among those the
+    reader sees (DESIGN §5: the fraction of sessions under each ATE threshold, and its area), from
+    the read model in one query; None for a track of another kind."""
+    track = benchmarks.get_track(db, track_name)
+    if TrackKind(track.kind) is not TrackKind.MAPPING:
+        return None
+    query = BoardQuery(
+        track.id,
+        now or utcnow(),
+        setting=setting,
+        include_private_of=viewer.id if (include_mine and viewer is not None) else None,
+    )
+    rows = LeaderboardRepository(db).page(query, limit=leading, offset=0)
+    curves = []
+    for rank, row in enumerate(rows, start=1):
+        curve = row[0].robustness_curve
+        if not curve:
+            continue
+        curves.append(
+            {
+                "rank": rank,
+                "submission_id": row.submission_id,
+                "method_name": row.method_name,
+                "thresholds_m": list(curve["ate_thresholds_m"]),
+                "fraction_below": list(curve["fraction_below"]),
+                "auc": curve.get("auc"),
+            }
+        )
+    return {"thresholds_m": list(benchmarks.track_spec(track).ate_thresholds_m), "curves": curves}
+
+
 def _total(
     repo: LeaderboardRepository, query: BoardQuery, n_rows: int, limit: int | None, offset: int
 ) -> int:

@@ -15,6 +15,7 @@ from app.core.deps import SessionDep, SettingsDep
 from app.leaderboard import service as leaderboards
 from app.models import utcnow
 from app.operations import service as operations
+from app.pages.robustness import robustness_figure
 from app.pages.tables import arrange
 from app.pages.web import ROOT, PageUser, WebSessionDep, render
 from app.submissions import views as submission_views
@@ -71,6 +72,7 @@ def leaderboard_page(
     board = leaderboards.leaderboard(db, track, viewer=user, setting=setting)
     view = arrange(board["entries"], board["columns"], sort=sort, order=order, page=page)
     settings_seen = sorted({e["setting"] for e in board["entries"] if e["setting"]} | {setting or ""} - {""})
+    robustness = robustness_figure(leaderboards.robustness_curves(db, track, viewer=user, setting=setting))
     return render(
         request,
         "leaderboard.html",
@@ -81,6 +83,7 @@ def leaderboard_page(
             "settings_seen": settings_seen,
             "gt_version": board["gt_version"],
             "session_name": None,
+            "robustness": robustness,
         },
         user=user,
     )
