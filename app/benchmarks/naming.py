@@ -63,3 +63,12 @@ def filename_to_session(fname: str) -> str:
     except ValueError as exc:
         raise ValueError(f"{fname!r}: {exc}") from None
     return name
+
+
+PAIR_ARROW = " → "
+
+
+def pair_label(test_session: str, mapping_session: str | None) -> str:
+    """How a session is named where it is scored: a place-recognition test session as the
+    (mapping, test) pair it forms, `<mapping> → <test>`; any other session by its own name."""
+    return f"{mapping_session}{PAIR_ARROW}{test_session}" if mapping_session else test_session

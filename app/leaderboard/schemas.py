@@ -63,6 +63,17 @@ class LeaderboardEntry(BaseModel):
     )
 
 
+class BoardSessionRead(BaseModel):
+    """A session the track scores (its per-session board is `.../sessions/{name}`)."""
+
+    name: str
+    mapping_session: str | None = Field(
+        None,
+        description="place recognition: the mapping session that this test session is localized against",
+    )
+    label: str = Field(description='how pages name it: "mapping → test" for place recognition, else the name')
+
+
 class LeaderboardRead(BaseModel):
     track: str
     kind: str
@@ -72,6 +83,7 @@ class LeaderboardRead(BaseModel):
     gt_version: int | None
     scorer_version: str
     columns: list[ColumnRead]
+    sessions: list[BoardSessionRead] = []
     # The page: `entries` are ranks offset+1 ... offset+len(entries) of `total` visible entries.
     total: int
     offset: int = 0
@@ -81,3 +93,7 @@ class LeaderboardRead(BaseModel):
 
 class SessionLeaderboardRead(LeaderboardRead):
     session: str
+    mapping_session: str | None = Field(
+        None, description="place recognition: the mapping session of this (mapping, test) pair"
+    )
+    label: str = Field("", description='"mapping → test" for place recognition, else the session name')

@@ -28,9 +28,10 @@ from app.benchmarks import service as benchmarks
 from app.benchmarks.exceptions import TrackNotFound
 from app.benchmarks.kinds import TrackKind
 from app.benchmarks.metrics import COLUMNS, METRICS, SESSION_COLUMNS, TRACKS, Column
+from app.benchmarks.naming import pair_label
 from app.benchmarks.repository import BenchmarkRepository
 from app.leaderboard.repository import BoardQuery, LeaderboardRepository
-from app.models import ACTIVE_STATUSES, User, utcnow
+from app.models import ACTIVE_STATUSES, TrackSession, User, utcnow
 from app.models.leaderboard import LeaderboardEntry, LeaderboardSessionEntry
 from app.scoring import SCORER_VERSION
 from app.scoring.bootstrap import intervals_overlap
@@ -79,6 +80,7 @@ def leaderboard(
     repo = LeaderboardRepository(db)
     rows = repo.page(query, limit=limit, offset=offset)
     current_id = version.id if version is not None else None
+    scored = BenchmarkRepository(db).track_entries(track.id)
     entries = [
         {
             **_entry(row[0], row, rank, viewer, current_id),
@@ -95,6 +97,7 @@ def leaderboard(
         "gt_version": version.number if version is not None else None,
         "scorer_version": SCORER_VERSION,
         "columns": column_reads(COLUMNS[kind]),
+        "sessions": [_board_session(e) for e in scored],
         "total": _total(repo, query, len(rows), limit, offset),
         "offset": offset,
         "limit": limit,
@@ -144,6 +147,17 @@ def robustness_curves(
             }
         )
     return {"thresholds_m": list(benchmarks.track_spec(track).ate_thresholds_m), "curves": curves}
+
+
+def _board_session(entry: TrackSession) -> dict[str, Any]:
+    """A session the track scores, with its per-session board: for place recognition, the
+    (mapping, test) pair (`label`: "mapping → test")."""
+    mapping = entry.mapping_session.name if entry.mapping_session is not None else None
+    return {
+        "name": entry.session.name,
+        "mapping_session": mapping,
+        "label": pair_label(entry.session.name, mapping),
+    }
 
 
 def _total(
@@ -226,9 +240,10 @@ def session_leaderboard(
     kind = TrackKind(track.kind)
     spec = benchmarks.track_spec(track)
     scored = BenchmarkRepository(db).track_entries(track.id)
-    session = next((e.session for e in scored if e.session.name == session_name), None)
-    if session is None:
+    scored_entry = next((e for e in scored if e.session.name == session_name), None)
+    if scored_entry is None:
         raise TrackNotFound(f"track {track_name!r} does not score a session {session_name!r}")
+    session = scored_entry.session
     version = BenchmarkRepository(db).current_gt_version(track.benchmark_id)
     current_id = version.id if version is not None else None
     query = BoardQuery(track.id, now)
@@ -255,6 +270,7 @@ def session_leaderboard(
         "gt_version": version.number if version is not None else None,
         "scorer_version": SCORER_VERSION,
         "session": session.name,
+        **{k: v for k, v in _board_session(scored_entry).items() if k != "name"},
         "rank_by": rank_key,
         "higher_is_better": METRICS[rank_key].higher_is_better,
         "columns": column_reads(SESSION_COLUMNS[kind]),

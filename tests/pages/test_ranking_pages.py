@@ -93,3 +93,56 @@ def test_the_metrics_page_defines_rank_confidence_and_the_robustness_auc(web: An
     assert "Rank confidence" in html and "B = 2000 replicates, seed 20181012" in html
     assert "Statistically tied" in html and "not" in html and "significance test" in html
     assert "Robustness AUC" in html
+
+
+def _placerec(db: Session) -> int:
+    from app.benchmarks.naming import session_to_filename
+    from tests.service_helpers import TEST_SESSIONS, estimate_text, zip_archive
+
+    content = zip_archive(
+        {
+            session_to_filename(name): "\n".join(estimate_text(i + 1, scale=1.0).splitlines()[::20])
+            for i, name in enumerate(TEST_SESSIONS)
+        }
+    )
+    sub = submit(db, make_user(db, "pr"), content, method="pr", track="place-recognition")
+    assert score_submission(db, sub.id, worker_id="w").action == "scored"
+    sub.published = True
+    db.commit()
+    return int(sub.id)
+
+
+def test_place_recognition_names_each_session_as_its_mapping_to_test_pair(web: Any, tiny: Session) -> None:
+    from tests.service_helpers import MAPPING_SESSION, TEST_SESSIONS
+
+    submission_id = _placerec(tiny)
+    board = web.get("/api/v1/leaderboards/place-recognition").json()
+    assert board["sessions"] == [
+        {"name": name, "mapping_session": MAPPING_SESSION, "label": f"{MAPPING_SESSION} → {name}"}
+        for name in TEST_SESSIONS
+    ]
+    assert [c["key"] for c in board["columns"]][3:6] == ["n_p", "n_fp", "n_tp"]
+    assert board["entries"][0]["metrics"]["n_tp"] == 20.0
+    html = web.get("/leaderboards/place-recognition").text
+    parse_strict(html)
+    for name in TEST_SESSIONS:
+        link = f'<a href="/leaderboards/place-recognition/sessions/{name}"><code>{MAPPING_SESSION}</code> → <code>{name}</code></a>'
+        assert link in html
+    session_api = web.get(f"/api/v1/leaderboards/place-recognition/sessions/{TEST_SESSIONS[0]}").json()
+    assert session_api["mapping_session"] == MAPPING_SESSION
+    assert session_api["label"] == f"{MAPPING_SESSION} → {TEST_SESSIONS[0]}"
+    session_html = web.get(f"/leaderboards/place-recognition/sessions/{TEST_SESSIONS[0]}").text
+    parse_strict(session_html)
+    assert f"Session pair <code>{MAPPING_SESSION}</code> → <code>{TEST_SESSIONS[0]}</code>" in session_html
+    assert f"{MAPPING_SESSION} → {TEST_SESSIONS[0]}" in web.get("/").text
+    # The submission page's per-session table: the pair, and Table III's columns with N_tp.
+    page = web.get(f"/submissions/{submission_id}").text
+    parse_strict(page)
+    table = page.split("<h2>Results</h2>", 1)[1].split("</table>", 1)[0]
+    assert "Session (mapping → test)" in table
+    assert f"<code>{MAPPING_SESSION}</code> → <code>{TEST_SESSIONS[1]}</code>" in table
+    headers = re.findall(r'<th scope="col" class="n">([^<]+)', table)
+    assert [h.strip() for h in headers] == ["N_tp / L", "N_tp / t_n", "s_PRF", "N_p", "N_fp", "N_tp"]
+    # Other tracks keep plain session names.
+    odometry = web.get("/api/v1/leaderboards/odometry").json()["sessions"]
+    assert odometry[0] == {"name": TEST_SESSIONS[0], "mapping_session": None, "label": TEST_SESSIONS[0]}
