@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from sqlalchemy import select
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, aliased
 
 from app.models import (
     Benchmark,
@@ -54,6 +54,20 @@ class BenchmarkRepository:
         return self.db.scalars(
             select(Track).where(Track.benchmark_id == benchmark_id, Track.name == name)
         ).first()
+
+    def track_session_names(self, track_id: int) -> list[tuple[str, str | None]]:
+        """(session name, its mapping session's name or None) of each session the track scores,
+        in track order, in one query."""
+        mapping = aliased(BenchmarkSession)
+        rows = self.db.execute(
+            select(BenchmarkSession.name, mapping.name)
+            .select_from(TrackSession)
+            .join(BenchmarkSession, BenchmarkSession.id == TrackSession.session_id)
+            .outerjoin(mapping, mapping.id == TrackSession.mapping_session_id)
+            .where(TrackSession.track_id == track_id)
+            .order_by(TrackSession.position)
+        ).all()
+        return [(row[0], row[1]) for row in rows]
 
     def track_entries(self, track_id: int) -> Sequence[TrackSession]:
         return self.db.scalars(

@@ -31,7 +31,7 @@ from app.benchmarks.metrics import COLUMNS, METRICS, SESSION_COLUMNS, TRACKS, Co
 from app.benchmarks.naming import pair_label
 from app.benchmarks.repository import BenchmarkRepository
 from app.leaderboard.repository import BoardQuery, LeaderboardRepository
-from app.models import ACTIVE_STATUSES, TrackSession, User, utcnow
+from app.models import ACTIVE_STATUSES, User, utcnow
 from app.models.leaderboard import LeaderboardEntry, LeaderboardSessionEntry
 from app.scoring import SCORER_VERSION
 from app.scoring.bootstrap import intervals_overlap
@@ -80,7 +80,7 @@ def leaderboard(
     repo = LeaderboardRepository(db)
     rows = repo.page(query, limit=limit, offset=offset)
     current_id = version.id if version is not None else None
-    scored = BenchmarkRepository(db).track_entries(track.id)
+    scored = BenchmarkRepository(db).track_session_names(track.id)
     entries = [
         {
             **_entry(row[0], row, rank, viewer, current_id),
@@ -97,7 +97,7 @@ def leaderboard(
         "gt_version": version.number if version is not None else None,
         "scorer_version": SCORER_VERSION,
         "columns": column_reads(COLUMNS[kind]),
-        "sessions": [_board_session(e) for e in scored],
+        "sessions": [_board_session(name, mapping) for name, mapping in scored],
         "total": _total(repo, query, len(rows), limit, offset),
         "offset": offset,
         "limit": limit,
@@ -149,15 +149,10 @@ def robustness_curves(
     return {"thresholds_m": list(benchmarks.track_spec(track).ate_thresholds_m), "curves": curves}
 
 
-def _board_session(entry: TrackSession) -> dict[str, Any]:
+def _board_session(name: str, mapping_session: str | None) -> dict[str, Any]:
     """A session the track scores, with its per-session board: for place recognition, the
     (mapping, test) pair (`label`: "mapping → test")."""
-    mapping = entry.mapping_session.name if entry.mapping_session is not None else None
-    return {
-        "name": entry.session.name,
-        "mapping_session": mapping,
-        "label": pair_label(entry.session.name, mapping),
-    }
+    return {"name": name, "mapping_session": mapping_session, "label": pair_label(name, mapping_session)}
 
 
 def _total(
@@ -244,6 +239,7 @@ def session_leaderboard(
     if scored_entry is None:
         raise TrackNotFound(f"track {track_name!r} does not score a session {session_name!r}")
     session = scored_entry.session
+    mapping_name = scored_entry.mapping_session.name if scored_entry.mapping_session is not None else None
     version = BenchmarkRepository(db).current_gt_version(track.benchmark_id)
     current_id = version.id if version is not None else None
     query = BoardQuery(track.id, now)
@@ -270,7 +266,8 @@ def session_leaderboard(
         "gt_version": version.number if version is not None else None,
         "scorer_version": SCORER_VERSION,
         "session": session.name,
-        **{k: v for k, v in _board_session(scored_entry).items() if k != "name"},
+        "mapping_session": mapping_name,
+        "label": pair_label(session.name, mapping_name),
         "rank_by": rank_key,
         "higher_is_better": METRICS[rank_key].higher_is_better,
         "columns": column_reads(SESSION_COLUMNS[kind]),

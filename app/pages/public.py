@@ -72,7 +72,9 @@ def leaderboard_page(
     board = leaderboards.leaderboard(db, track, viewer=user, setting=setting)
     view = arrange(board["entries"], board["columns"], sort=sort, order=order, page=page)
     settings_seen = sorted({e["setting"] for e in board["entries"] if e["setting"]} | {setting or ""} - {""})
-    robustness = robustness_figure(leaderboards.robustness_curves(db, track, viewer=user, setting=setting))
+    robustness_plot = robustness_figure(
+        leaderboards.robustness_curves(db, track, viewer=user, setting=setting)
+    )
     return render(
         request,
         "leaderboard.html",
@@ -83,7 +85,7 @@ def leaderboard_page(
             "settings_seen": settings_seen,
             "gt_version": board["gt_version"],
             "session_name": None,
-            "robustness": robustness,
+            "robustness_plot": robustness_plot,
         },
         user=user,
     )

@@ -88,7 +88,7 @@ def test_a_page_costs_the_same_queries_for_10_or_500_entries(tiny: Session) -> N
     small = _count_queries(tiny, lambda: leaderboard(tiny, "odometry", limit=10, offset=10))
     large = _count_queries(tiny, lambda: leaderboard(tiny, "odometry", limit=500, offset=10))
     assert small == large
-    assert small <= 8
+    assert small <= 9  # 8 + the list of the sessions the track scores (its per-session boards)
 
 
 def test_hiding_and_unpublishing_show_at_once_without_a_refresh(tiny: Session) -> None:

@@ -126,8 +126,8 @@ def test_place_recognition_names_each_session_as_its_mapping_to_test_pair(web: A
     html = web.get("/leaderboards/place-recognition").text
     parse_strict(html)
     for name in TEST_SESSIONS:
-        link = f'<a href="/leaderboards/place-recognition/sessions/{name}"><code>{MAPPING_SESSION}</code> → <code>{name}</code></a>'
-        assert link in html
+        href = f'<a href="/leaderboards/place-recognition/sessions/{name}">'
+        assert f"{href}<code>{MAPPING_SESSION}</code> → <code>{name}</code></a>" in html
     session_api = web.get(f"/api/v1/leaderboards/place-recognition/sessions/{TEST_SESSIONS[0]}").json()
     assert session_api["mapping_session"] == MAPPING_SESSION
     assert session_api["label"] == f"{MAPPING_SESSION} → {TEST_SESSIONS[0]}"
