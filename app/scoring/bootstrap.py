@@ -16,8 +16,6 @@ times each session was drawn. Pure numpy.
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -94,12 +92,27 @@ def pooled_ratio_of_sums(counts: FloatArray, numerators: FloatArray, denominator
     return _ratio(num @ counts.T, den @ counts.T)
 
 
-def pooled_median(indices: IndexMatrix, values: FloatArray) -> FloatArray:
-    """(E, B): the median of the drawn sessions' values (sessions without a value left out)."""
-    drawn = values[:, indices]  # (E, B, n)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN replicates: NaN, reported below
-        out: FloatArray = np.nanmedian(drawn, axis=-1)
+def pooled_median(counts: FloatArray, values: FloatArray) -> FloatArray:
+    """(E, B): the median of the drawn sessions' values (sessions without a value left out).
+
+    From the draw counts rather than the drawn values: with each entry's values sorted, the
+    cumulative counts of a replicate say which sorted value holds its middle item(s); an even
+    number of drawn items averages the two middle ones, as `np.median` does."""
+    order = np.argsort(np.where(np.isfinite(values), values, np.inf), axis=1, kind="stable")  # (E, n)
+    ordered = np.take_along_axis(values, order, axis=1)  # (E, n), missing values last
+    has = np.isfinite(ordered)
+    drawn = counts[:, order].transpose(1, 0, 2) * has[:, None, :]  # (E, B, n) counts in value order
+    cumulative = np.cumsum(drawn, axis=2)
+    total = cumulative[:, :, -1]  # (E, B)
+    low_k = np.floor((total - 1.0) / 2.0)
+    high_k = np.floor(total / 2.0)
+    # The first sorted position whose cumulative count passes k holds the k-th item (0-based).
+    low_i = np.minimum((cumulative <= low_k[:, :, None]).sum(axis=2), values.shape[1] - 1)
+    high_i = np.minimum((cumulative <= high_k[:, :, None]).sum(axis=2), values.shape[1] - 1)
+    filled = np.where(has, ordered, 0.0)
+    low_v = np.take_along_axis(filled, low_i, axis=1)
+    high_v = np.take_along_axis(filled, high_i, axis=1)
+    out: FloatArray = np.where(total > 0, (low_v + high_v) / 2.0, np.nan)
     return out
 
 

@@ -87,7 +87,7 @@ def _pool(
         case Pooling.MEAN:
             return bootstrap.pooled_mean(counts, values)
         case Pooling.MEDIAN:
-            return bootstrap.pooled_median(indices, values)
+            return bootstrap.pooled_median(counts, values)
         case Pooling.WEIGHTED_MEAN:
             return bootstrap.pooled_weighted_mean(counts, values, weights)
         case Pooling.ROOT_MEAN_SQUARE:

@@ -25,7 +25,7 @@ def test_pooled_replicates_equal_hand_computed_values() -> None:
     values = np.array([[1.0, 3.0]])
     weights = np.array([[1.0, 3.0]])
     assert bs.pooled_mean(COUNTS, values).tolist() == [[1.0, 2.0, 3.0]]
-    assert bs.pooled_median(INDICES, values).tolist() == [[1.0, 2.0, 3.0]]
+    assert bs.pooled_median(COUNTS, values).tolist() == [[1.0, 2.0, 3.0]]
     # Σ w v / Σ w: {0,1} → (1·1 + 3·3) / 4 = 2.5
     assert bs.pooled_weighted_mean(COUNTS, values, weights).tolist() == [[1.0, 2.5, 3.0]]
     # sqrt(Σ w v² / Σ w): {0,1} → sqrt((1 + 27) / 4) = sqrt(7)
@@ -38,10 +38,22 @@ def test_a_session_without_a_value_is_left_out_and_an_all_missing_replicate_is_u
     values = np.array([[2.0, np.nan]])
     mean = bs.pooled_mean(COUNTS, values)
     assert mean[0, :2].tolist() == [2.0, 2.0] and np.isnan(mean[0, 2])
-    median = bs.pooled_median(INDICES, values)
+    median = bs.pooled_median(COUNTS, values)
     assert median[0, :2].tolist() == [2.0, 2.0] and np.isnan(median[0, 2])
     low, high = bs.percentile_interval(mean)
     assert np.isnan(low[0]) and np.isnan(high[0])
+
+
+def test_the_median_from_draw_counts_equals_numpy_median_of_the_drawn_values() -> None:
+    rng = np.random.default_rng(3)
+    values = rng.uniform(0.0, 5.0, size=(4, 7))
+    values[1, 2] = np.nan  # a session without a value
+    values[2, 4] = values[2, 5]  # equal values
+    indices = bs.resample_indices(7, replicates=300)
+    got = bs.pooled_median(bs.draw_counts(indices, 7), values)
+    drawn = values[:, indices]  # (E, B, n)
+    expected = np.array([[np.median(row[np.isfinite(row)]) for row in entry] for entry in drawn])
+    assert np.array_equal(got, expected)
 
 
 def test_percentile_interval_interpolates_linearly_between_order_statistics() -> None:
