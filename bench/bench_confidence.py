@@ -10,8 +10,9 @@ a ratio of sums (N_tp/L) and the median, best of `--repeat`. A board rebuild com
     .venv/bin/python bench/bench_confidence.py --board 10000   # the page query's tie window
 
 `--board N` also measures what the tie mark costs a board read: N fabricated entries on PostgreSQL
-(database `drivebench_bench_read`, as bench_read.py prepares it), the service's first page and a
-deep page (offset N - 100) of 100 entries, p50 of 50 reads, with the `LAG` window and without it.
+(database `drivebench_bench_confidence`, prepared as bench_read.py prepares its own), the service's
+first page and a deep page (offset N - 100) of 100 entries, p50 of 50 reads, with the `LAG` window
+and with NULLs in its place.
 """
 
 from __future__ import annotations
@@ -69,12 +70,17 @@ def main() -> None:
                 print(f"{metric:<16}{n:>9}{e:>9}{best:>10.3f}{1e6 * best / e:>10.0f}")
 
 
+DATABASE = "drivebench_bench_confidence"
+
+
 def board(n: int) -> None:
     from app.core.db import Database
     from app.leaderboard import repository
     from app.leaderboard.service import leaderboard
+    from bench import bench_read
     from bench.bench_read import fresh_database, prepare
 
+    bench_read.DATABASE = DATABASE  # its own database: bench_read.py may run at the same time
     admin = os.environ.get("TEST_POSTGRES_URL", "postgresql://postgres@127.0.0.1:5432/postgres")
     url = fresh_database(admin.replace("postgresql+psycopg://", "postgresql://"))
     with tempfile.TemporaryDirectory() as work:
