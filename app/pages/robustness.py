@@ -3,9 +3,9 @@ attributes: the template draws it with SVG presentation attributes).
 
 The x axis places the track's ATE thresholds equally spaced (the robustness AUC weighs every
 threshold equally: the mean of the fractions, docs/metrics-ranking.md); the y axis is the fraction
-of sessions below each threshold, 0 to 1, the points joined by lines. Each curve has its own colour (Okabe-Ito,
-readable with colour-vision deficiencies) and its own dash pattern, so curves are told apart
-without colour too.
+of sessions below each threshold, 0 to 1, the points joined by lines. Each curve has its own
+colour (Okabe-Ito, readable with colour-vision deficiencies) and its own dash pattern, so curves
+are told apart without colour too.
 """
 
 from __future__ import annotations

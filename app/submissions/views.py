@@ -78,6 +78,13 @@ class SubmissionView:
     can_manage: bool  # the viewer may publish, unpublish and withdraw it
 
 
+def _session_result(row: Any, mapping_session: str | None) -> dict[str, Any]:
+    """One session's stored result as the views show it: ok, error, its metrics and, for a
+    place-recognition session, the mapping session it was localized against."""
+    pair = {"mapping_session": mapping_session} if mapping_session else {}
+    return {"ok": row.ok, "error": row.error, **pair, **row.metrics}
+
+
 def _submission_view(db: Session, submission: Submission, viewer: User | None) -> SubmissionView:
     """The view of a submission the viewer may see (visibility was checked by the caller)."""
     aggregate, rows = service.results_of(db, submission)
@@ -86,6 +93,8 @@ def _submission_view(db: Session, submission: Submission, viewer: User | None) -
     if aggregate is not None:
         names = {s.id: s.name for s in submission.track.benchmark.sessions}
         hidden = {s.name for s in submission.track.benchmark.sessions if not s.groundtruth_public}
+        # Place recognition: every session is named with its mapping session, scored or not.
+        pairs = dict(BenchmarkRepository(db).track_session_names(submission.track_id))
         version_numbers = {
             v.id: v.number for v in BenchmarkRepository(db).gt_versions(submission.track.benchmark_id)
         }
@@ -96,7 +105,8 @@ def _submission_view(db: Session, submission: Submission, viewer: User | None) -
             aggregate=dict(aggregate.metrics),
             # No fitted transform into a hidden session's ground-truth frame leaves the service.
             sessions=redact_hidden_transform(
-                {names[r.session_id]: {"ok": r.ok, "error": r.error, **r.metrics} for r in rows}, hidden
+                {names[r.session_id]: _session_result(r, pairs.get(names[r.session_id])) for r in rows},
+                hidden,
             ),
         )
         history = [

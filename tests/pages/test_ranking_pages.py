@@ -9,8 +9,10 @@ import io
 import re
 from typing import Any
 
+from sqlalchemy import update
 from sqlalchemy.orm import Session
 
+from app.models import SessionResult
 from app.submissions.scoring import score_submission
 from tests.pages.conftest import parse_strict
 from tests.service_helpers import make_user, submit, trajectory_archive
@@ -143,6 +145,15 @@ def test_place_recognition_names_each_session_as_its_mapping_to_test_pair(web: A
     assert f"<code>{MAPPING_SESSION}</code> → <code>{TEST_SESSIONS[1]}</code>" in table
     headers = re.findall(r'<th scope="col" class="n">([^<]+)', table)
     assert [h.strip() for h in headers] == ["N_tp / L", "N_tp / t_n", "s_PRF", "N_p", "N_fp", "N_tp"]
+    # A session that could not be scored is still named as its pair.
+    tiny.execute(
+        update(SessionResult)
+        .where(SessionResult.submission_id == submission_id)
+        .values(ok=False, error="could not be scored", metrics={})
+    )
+    tiny.commit()
+    failed = web.get(f"/submissions/{submission_id}").text
+    assert f"<code>{MAPPING_SESSION}</code> → <code>{TEST_SESSIONS[0]}</code>" in failed
     # Other tracks keep plain session names.
     odometry = web.get("/api/v1/leaderboards/odometry").json()["sessions"]
     assert odometry[0] == {"name": TEST_SESSIONS[0], "mapping_session": None, "label": TEST_SESSIONS[0]}
