@@ -89,7 +89,7 @@ class LeaderboardRepository:
 
     def page(self, q: BoardQuery, *, limit: int | None, offset: int) -> Sequence[Any]:
         """Board rows in rank order: (LeaderboardEntry, gt version number, *_ROW_COLUMNS,
-        *_ABOVE_COLUMNS)."""
+        above_ci_low, above_ci_high) — the last two from `_above_columns`."""
         query = (
             select(
                 LeaderboardEntry,
