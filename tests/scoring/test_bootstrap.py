@@ -71,6 +71,13 @@ def test_draws_are_fixed_by_the_seed_and_within_range() -> None:
         bs.resample_indices(0)
 
 
+def test_the_published_draws_are_pinned() -> None:
+    # The intervals on the pages come from these draws. numpy does not promise the same stream of
+    # `Generator.integers` across releases: if an upgrade changes it, this fails, and the boards must
+    # be rebuilt (and the change announced) rather than drift silently.
+    assert bs.resample_indices(5)[:3].tolist() == [[4, 3, 3, 2, 0], [1, 0, 4, 3, 1], [1, 2, 0, 2, 2]]
+
+
 def test_draws_are_the_same_in_another_process() -> None:
     code = (
         "import json; from app.scoring.bootstrap import resample_indices; "

@@ -7,6 +7,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from app.submissions import confidence
 
 
@@ -50,6 +52,12 @@ def test_every_entry_uses_the_same_draws() -> None:
     a, b = confidence.rank_intervals("ate_rmse_m", [_ate(1.0, 2.5, 4.0, 0.5), _ate(11.0, 12.5, 14.0, 10.5)])
     assert a.low is not None and b.low is not None and a.high is not None and b.high is not None
     assert abs((b.low - a.low) - 10.0) < 1e-12 and abs((b.high - a.high) - 10.0) < 1e-12
+
+
+def test_a_five_session_interval_has_its_published_value() -> None:
+    # Pinned: the mean of (0.3, 0.9, 0.4, 1.7, 0.2) over the 2000 fixed draws.
+    (interval,) = confidence.rank_intervals("ate_rmse_m", [_ate(0.3, 0.9, 0.4, 1.7, 0.2)])
+    assert interval.low == pytest.approx(0.28, abs=1e-12) and interval.high == pytest.approx(1.24, abs=1e-12)
 
 
 def test_the_interval_is_the_same_in_another_process() -> None:
