@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any, Literal
 
-from pydantic import BaseModel
+from pydantic import BaseModel, Field
 
 
 class ColumnRead(BaseModel):
@@ -47,6 +47,34 @@ class LeaderboardEntry(BaseModel):
     scorer_version: str | None = None
     current_versions: bool = True
     rescoring: bool = False
+    # Rank confidence (DESIGN §7, defined on /metrics): the ranking metric's bootstrap interval.
+    ci_low: float | None = Field(
+        None,
+        description="2.5th percentile of the ranking metric over 2000 bootstrap resamples of the "
+        "entry's sessions (fixed seed); null when there is no interval (see ci_note)",
+    )
+    ci_high: float | None = Field(
+        None, description="97.5th percentile of the same resamples; null when there is no interval"
+    )
+    ci_note: str | None = Field(
+        None, description="why the entry has no interval (one session, undefined in some resamples)"
+    )
+    tied_with_above: bool = Field(
+        False,
+        description="statistically tied: this entry's interval overlaps the interval of the entry "
+        "ranked directly above it on this board (false when either has no interval)",
+    )
+
+
+class BoardSessionRead(BaseModel):
+    """A session the track scores (its per-session board is `.../sessions/{name}`)."""
+
+    name: str
+    mapping_session: str | None = Field(
+        None,
+        description="place recognition: the mapping session that this test session is localized against",
+    )
+    label: str = Field(description='how pages name it: "mapping → test" for place recognition, else the name')
 
 
 class LeaderboardRead(BaseModel):
@@ -58,6 +86,7 @@ class LeaderboardRead(BaseModel):
     gt_version: int | None
     scorer_version: str
     columns: list[ColumnRead]
+    sessions: list[BoardSessionRead] = []
     # The page: `entries` are ranks offset+1 ... offset+len(entries) of `total` visible entries.
     total: int
     offset: int = 0
@@ -67,3 +96,7 @@ class LeaderboardRead(BaseModel):
 
 class SessionLeaderboardRead(LeaderboardRead):
     session: str
+    mapping_session: str | None = Field(
+        None, description="place recognition: the mapping session of this (mapping, test) pair"
+    )
+    label: str = Field("", description='"mapping → test" for place recognition, else the session name')

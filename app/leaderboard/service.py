@@ -28,11 +28,13 @@ from app.benchmarks import service as benchmarks
 from app.benchmarks.exceptions import TrackNotFound
 from app.benchmarks.kinds import TrackKind
 from app.benchmarks.metrics import COLUMNS, METRICS, SESSION_COLUMNS, TRACKS, Column
+from app.benchmarks.naming import pair_label
 from app.benchmarks.repository import BenchmarkRepository
 from app.leaderboard.repository import BoardQuery, LeaderboardRepository
 from app.models import ACTIVE_STATUSES, User, utcnow
 from app.models.leaderboard import LeaderboardEntry, LeaderboardSessionEntry
 from app.scoring import SCORER_VERSION
+from app.scoring.bootstrap import intervals_overlap
 
 ACTIVE_VALUES = frozenset(s.value for s in ACTIVE_STATUSES)
 
@@ -78,8 +80,13 @@ def leaderboard(
     repo = LeaderboardRepository(db)
     rows = repo.page(query, limit=limit, offset=offset)
     current_id = version.id if version is not None else None
+    scored = BenchmarkRepository(db).track_session_names(track.id)
     entries = [
-        _entry(row[0], row, rank, viewer, current_id) for rank, row in enumerate(rows, start=offset + 1)
+        {
+            **_entry(row[0], row, rank, viewer, current_id),
+            **_confidence(row[0], row.above_ci_low, row.above_ci_high),
+        }
+        for rank, row in enumerate(rows, start=offset + 1)
     ]
     return {
         "track": track.name,
@@ -90,11 +97,62 @@ def leaderboard(
         "gt_version": version.number if version is not None else None,
         "scorer_version": SCORER_VERSION,
         "columns": column_reads(COLUMNS[kind]),
+        "sessions": [_board_session(name, mapping) for name, mapping in scored],
         "total": _total(repo, query, len(rows), limit, offset),
         "offset": offset,
         "limit": limit,
         "entries": entries,
     }
+
+
+LEADING_CURVES = 5
+
+
+def robustness_curves(
+    db: Session,
+    track_name: str,
+    *,
+    viewer: User | None = None,
+    setting: str | None = None,
+    include_mine: bool = False,
+    now: datetime | None = None,
+    leading: int = LEADING_CURVES,
+) -> dict[str, Any] | None:
+    """The robustness curves of a mapping track's `leading` entries ranked first among those the
+    reader sees (DESIGN §5: the fraction of sessions under each ATE threshold, and its area), from
+    the read model in one query; None for a track of another kind."""
+    track = benchmarks.get_track(db, track_name)
+    if TrackKind(track.kind) is not TrackKind.MAPPING:
+        return None
+    query = BoardQuery(
+        track.id,
+        now or utcnow(),
+        setting=setting,
+        include_private_of=viewer.id if (include_mine and viewer is not None) else None,
+    )
+    rows = LeaderboardRepository(db).page(query, limit=leading, offset=0)
+    curves = []
+    for rank, row in enumerate(rows, start=1):
+        curve = row[0].robustness_curve
+        if not curve:
+            continue
+        curves.append(
+            {
+                "rank": rank,
+                "submission_id": row.submission_id,
+                "method_name": row.method_name,
+                "thresholds_m": list(curve["ate_thresholds_m"]),
+                "fraction_below": list(curve["fraction_below"]),
+                "auc": curve.get("auc"),
+            }
+        )
+    return {"thresholds_m": list(benchmarks.track_spec(track).ate_thresholds_m), "curves": curves}
+
+
+def _board_session(name: str, mapping_session: str | None) -> dict[str, Any]:
+    """A session the track scores, with its per-session board: for place recognition, the
+    (mapping, test) pair (`label`: "mapping → test")."""
+    return {"name": name, "mapping_session": mapping_session, "label": pair_label(name, mapping_session)}
 
 
 def _total(
@@ -143,6 +201,26 @@ def _entry(
     }
 
 
+def _confidence(entry: LeaderboardEntry, above_low: float | None, above_high: float | None) -> dict[str, Any]:
+    """The entry's rank interval and whether it overlaps the interval of the entry ranked directly
+    above it (`tied_with_above`; False when either has no interval)."""
+    return {
+        "ci_low": entry.ci_low,
+        "ci_high": entry.ci_high,
+        "ci_note": entry.ci_note,
+        "tied_with_above": intervals_overlap(entry.ci_low, entry.ci_high, above_low, above_high),
+    }
+
+
+# The per-session boards rank one session: a bootstrap over one session has nothing to resample.
+_NO_SESSION_INTERVAL = {
+    "ci_low": None,
+    "ci_high": None,
+    "ci_note": "a per-session board ranks one session: no interval",
+    "tied_with_above": False,
+}
+
+
 def session_leaderboard(
     db: Session,
     track_name: str,
@@ -161,9 +239,11 @@ def session_leaderboard(
     kind = TrackKind(track.kind)
     spec = benchmarks.track_spec(track)
     scored = BenchmarkRepository(db).track_entries(track.id)
-    session = next((e.session for e in scored if e.session.name == session_name), None)
-    if session is None:
+    scored_entry = next((e for e in scored if e.session.name == session_name), None)
+    if scored_entry is None:
         raise TrackNotFound(f"track {track_name!r} does not score a session {session_name!r}")
+    session = scored_entry.session
+    mapping_name = scored_entry.mapping_session.name if scored_entry.mapping_session is not None else None
     version = BenchmarkRepository(db).current_gt_version(track.benchmark_id)
     current_id = version.id if version is not None else None
     query = BoardQuery(track.id, now)
@@ -176,6 +256,7 @@ def session_leaderboard(
         entries.append(
             {
                 **_entry(row[1], row, rank, viewer, current_id),
+                **_NO_SESSION_INTERVAL,
                 "metrics": dict(session_entry.columns),
                 "rank_value": session_entry.rank_value,
                 "complete": not session_entry.incomplete,
@@ -189,6 +270,8 @@ def session_leaderboard(
         "gt_version": version.number if version is not None else None,
         "scorer_version": SCORER_VERSION,
         "session": session.name,
+        "mapping_session": mapping_name,
+        "label": pair_label(session.name, mapping_name),
         "rank_by": rank_key,
         "higher_is_better": METRICS[rank_key].higher_is_better,
         "columns": column_reads(SESSION_COLUMNS[kind]),
