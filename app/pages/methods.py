@@ -20,6 +20,7 @@ from pydantic import ValidationError
 
 from app.core.deps import EntityId, SessionDep
 from app.leaderboard.methods import method_page
+from app.pages.submit import figure_groups
 from app.pages.web import CsrfChecked, PageUser, WebSessionDep, redirect, render
 from app.submissions import views as submission_views
 from app.submissions.schemas import MethodUpdate
@@ -39,7 +40,18 @@ def method(
     request: Request, method_id: EntityId, db: SessionDep, user: PageUser, _: WebSessionDep
 ) -> HTMLResponse:
     view = method_page(db, method_id, user)
-    return render(request, "method.html", {"m": view.method, "page": view}, user=user)
+    # The plots of the method's best place on each track: one submission view per track, whatever
+    # the number of its submissions.
+    best: dict[str, Any] = {}
+    for place in view.places:
+        if place.track not in best or place.rank < best[place.track].rank:
+            best[place.track] = place
+    plots = [
+        (place, groups)
+        for place in best.values()
+        if (groups := figure_groups(submission_views.submission_figures(db, place.submission_id, user)))
+    ]
+    return render(request, "method.html", {"m": view.method, "page": view, "plots": plots}, user=user)
 
 
 def _my_methods(

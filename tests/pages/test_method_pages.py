@@ -232,3 +232,24 @@ def test_home_submission_and_account_pages_link_the_method_page(web: Any, tiny: 
     log_in(web)
     assert f'<a href="/methods/{ghost_id}">ghost</a>' in web.get(f"/submissions/{ghost}").text  # the owner
     assert link in web.get("/account").text
+
+
+def test_the_method_page_shows_the_plots_of_its_ranked_entries_to_a_visitor(web: Any, tiny: Session) -> None:
+    alice = make_user(tiny, "alice")
+    sub = scored(tiny, alice, "plotted")
+    page = web.get(f"/methods/{_method_id(tiny, 'plotted')}")
+    assert page.status_code == 200, page.text
+    document = parse_strict(page.text)
+    ns = {"h": "http://www.w3.org/1999/xhtml"}
+    images = document.findall(".//h:details//h:div[@class='figures']/h:figure/h:img", ns)
+    # Hidden test sessions of the tiny benchmark: error and drift per session, the same as on the
+    # submission page, served publicly (the entry is published) to a visitor without a cookie.
+    assert len(images) == 4
+    for img in images:
+        assert img.get("src").startswith(f"/submissions/{sub}/figures/")
+        image = web.get(img.get("src"))
+        assert image.status_code == 200 and image.headers["content-type"] == "image/png"
+        assert image.headers["cache-control"].startswith("public")
+    # An unpublished entry is on no board: its plots are not on the method page either.
+    scored(tiny, alice, "hushed", published=False)
+    assert web.get(f"/methods/{_method_id(tiny, 'hushed')}").status_code == 404
