@@ -84,7 +84,6 @@ def run(backend: str, bench_dir: Path) -> list[str]:
         secret_key="x" * 40,
         database_url=url,
         broker_url="redis://127.0.0.1:6379/12",
-        worker_ping_timeout_s=0.1,
     )
     headers = {"Authorization": f"Bearer {token}"}
     with TestClient(create_app(settings)) as client:

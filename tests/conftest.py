@@ -284,7 +284,6 @@ def api_settings(db_url: str, broker_url: str, tmp_path: Path) -> Settings:
         data_dir=tmp_path / "data",
         database_url=db_url,
         broker_url=broker_url,
-        worker_ping_timeout_s=0.2,
         # Tests read a board right after changing it; the micro-cache has a test of its own.
         public_cache_s=0.0,
     )

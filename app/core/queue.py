@@ -69,15 +69,6 @@ class TaskQueue:
         with self.celery.connection_for_write() as conn:
             conn.ensure_connection(max_retries=1, timeout=2)
 
-    def count_workers(self, timeout_s: float = 1.0) -> int:
-        """Workers answering a broadcast ping within `timeout_s` (0 if none or no broadcast support)."""
-        try:
-            replies = self.celery.control.ping(timeout=timeout_s)
-        except Exception as exc:
-            log.info("worker ping failed: %s", exc)
-            return 0
-        return len(replies or [])
-
     def close(self) -> None:
         with self._lock:
             if self._celery is not None:

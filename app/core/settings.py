@@ -96,9 +96,6 @@ class Settings(BaseSettings):
     registration_open: bool = Field(default=True, description="/account/register accepts sign-ups")
     session_lifetime_days: int = Field(default=14, ge=1, description="a web login lasts this long")
 
-    # Health check: how long to wait for Celery workers to answer a ping, in seconds.
-    worker_ping_timeout_s: float = Field(default=1.0, gt=0)
-
     # Operations (docs/operations.md). Workers write a heartbeat row every `heartbeat_interval_s`
     # (health counts a worker alive for 3 intervals); logs are one line per event, JSON or text
     # ("" = JSON in production, text otherwise); a worker serves its Prometheus metrics on

@@ -70,7 +70,6 @@ def fuzz_app(
             data_dir=root / "data",
             database_url=url,
             broker_url=broker,
-            worker_ping_timeout_s=0.05,
         )
     )
     yield app, callers
