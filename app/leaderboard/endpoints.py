@@ -25,7 +25,21 @@ MAX_PAGE = 1000
 CSV_PAGE = 1000
 
 Limit = Annotated[int, Query(ge=1, le=MAX_PAGE, description="entries per page")]
-Offset = Annotated[int, Query(ge=0, le=10_000_000, description="entries to skip (rank offset)")]
+Offset = Annotated[int, Query(ge=0, le=10_000_000, description="entries to skip (in the order shown)")]
+Sort = Annotated[
+    str | None,
+    Query(
+        max_length=50,
+        description="order by rank (default), method, setting, runtime, date or a column key; "
+        "entries without a value come last, ties in rank order",
+    ),
+]
+Order = Annotated[
+    str | None,
+    Query(
+        max_length=4, description="asc or desc (default: better first for a metric, newest first for date)"
+    ),
+]
 
 
 @router.get("/leaderboards/{track}", response_model=LeaderboardRead)
@@ -40,14 +54,25 @@ def read_leaderboard(
     mine: Annotated[bool, Query(description="also rank my unpublished entries (needs a token)")] = False,
     limit: Limit = DEFAULT_PAGE,
     offset: Offset = 0,
+    sort: Sort = None,
+    order: Order = None,
 ) -> Response:
     """Published entries ranked per DESIGN §5 (complete first, ties to the earlier submission), one
-    page at a time (`total` says how many there are). Answers `If-None-Match` with 304."""
+    page at a time (`total` says how many there are), in rank order or sorted by a column (each
+    entry keeps its rank). Answers `If-None-Match` with 304."""
     return public_json(
         request,
         lambda: LeaderboardRead.model_validate(
             service.leaderboard(
-                db, track, viewer=user, setting=setting, include_mine=mine, limit=limit, offset=offset
+                db,
+                track,
+                viewer=user,
+                setting=setting,
+                include_mine=mine,
+                limit=limit,
+                offset=offset,
+                sort=sort,
+                order=order,
             )
         ),
         public=user is None and not mine,
@@ -63,12 +88,17 @@ def read_session_leaderboard(
     user: OptionalUser,
     limit: Limit = DEFAULT_PAGE,
     offset: Offset = 0,
+    sort: Sort = None,
+    order: Order = None,
 ) -> Response:
-    """The track's published entries ranked on one session (e.g. `B2_F1/2018-10-12_07-05-30`)."""
+    """The track's published entries ranked on one session (e.g. `B2_F1/2018-10-12_07-05-30`),
+    sortable like the track's board."""
     return public_json(
         request,
         lambda: SessionLeaderboardRead.model_validate(
-            service.session_leaderboard(db, track, session, viewer=user, limit=limit, offset=offset)
+            service.session_leaderboard(
+                db, track, session, viewer=user, limit=limit, offset=offset, sort=sort, order=order
+            )
         ),
         public=user is None,
     )

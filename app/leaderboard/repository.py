@@ -1,14 +1,18 @@
 """The ranking queries: published, visible entries of a track, read from the precomputed read model
-(`app.models.leaderboard`, kept by `app.submissions.standings`) in rank order, one page at a time."""
+(`app.models.leaderboard`, kept by `app.submissions.standings`), one page at a time.
+
+In rank order a page is an index range. Ordered by another column (`BoardSort`), the database still
+numbers the visible entries in rank order (`row_number()` over the rank key, a window both SQLite and
+PostgreSQL run) and sorts by the column, entries without a value last in either order, ties by rank;
+so every row carries its rank on the board, whatever the order shown."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import ColumnElement, func, or_, select
+from sqlalchemy import ColumnElement, case, collate, func, or_, select
 from sqlalchemy.orm import Session
 
 from app.models import (
@@ -35,6 +39,19 @@ _ROW_COLUMNS = (
     Method.hardware,
     User.name.label("owner"),
 )
+
+
+FIXED_SORTS = ("rank", "method", "setting", "runtime", "date")
+"""Orders a board can be shown in besides the track's metric columns (their keys)."""
+
+
+@dataclass(frozen=True)
+class BoardSort:
+    """Show the board ordered by `key` (a `FIXED_SORTS` name or a metric column key; the caller has
+    checked it against the track's columns), descending when `descending`."""
+
+    key: str
+    descending: bool = False
 
 
 @dataclass(frozen=True)
@@ -76,8 +93,11 @@ class LeaderboardRepository:
         )
         return int(self.db.scalar(self._visible(query, q)) or 0)
 
-    def page(self, q: BoardQuery, *, limit: int | None, offset: int) -> Sequence[Any]:
-        """Board rows in rank order: (LeaderboardEntry, gt version number, *_ROW_COLUMNS)."""
+    def page(
+        self, q: BoardQuery, *, limit: int | None, offset: int, sort: BoardSort | None = None
+    ) -> list[tuple[Any, int]]:
+        """(board row, rank): rows are (LeaderboardEntry, gt version number, *_ROW_COLUMNS), in
+        rank order or in `sort`'s order (module docstring)."""
         query = (
             select(LeaderboardEntry, GroundTruthVersion.number.label("gt_number"), *_ROW_COLUMNS)
             .join(Submission, Submission.id == LeaderboardEntry.submission_id)
@@ -85,21 +105,20 @@ class LeaderboardRepository:
             .join(User, User.id == Submission.user_id)
             .where(LeaderboardEntry.track_id == q.track_id)
         )
-        query = self._visible(query, q).order_by(
-            LeaderboardEntry.incomplete,
-            LeaderboardEntry.missing,
-            LeaderboardEntry.sort_value,
-            LeaderboardEntry.created_at,
-            LeaderboardEntry.submission_id,
-        )
-        rows: Sequence[Any] = self.db.execute(query.offset(offset).limit(limit)).all()
-        return rows
+        return self._ordered(self._visible(query, q), LeaderboardEntry, sort, limit=limit, offset=offset)
 
     def session_page(
-        self, q: BoardQuery, session_id: int, *, limit: int | None, offset: int
-    ) -> Sequence[Any]:
-        """One session's board rows in its rank order: (LeaderboardSessionEntry, LeaderboardEntry,
-        gt version number, *_ROW_COLUMNS)."""
+        self,
+        q: BoardQuery,
+        session_id: int,
+        *,
+        limit: int | None,
+        offset: int,
+        sort: BoardSort | None = None,
+    ) -> list[tuple[Any, int]]:
+        """(board row, rank) of one session's board: rows are (LeaderboardSessionEntry,
+        LeaderboardEntry, gt version number, *_ROW_COLUMNS), in the session's rank order or in
+        `sort`'s order."""
         query = (
             select(
                 LeaderboardSessionEntry,
@@ -116,12 +135,71 @@ class LeaderboardRepository:
                 LeaderboardSessionEntry.session_id == session_id,
             )
         )
-        query = self._visible(query, q).order_by(
-            LeaderboardSessionEntry.incomplete,
-            LeaderboardSessionEntry.missing,
-            LeaderboardSessionEntry.sort_value,
-            LeaderboardSessionEntry.created_at,
-            LeaderboardSessionEntry.submission_id,
+        return self._ordered(
+            self._visible(query, q), LeaderboardSessionEntry, sort, limit=limit, offset=offset
         )
-        rows: Sequence[Any] = self.db.execute(query.offset(offset).limit(limit)).all()
-        return rows
+
+    def settings(self, q: BoardQuery) -> list[str]:
+        """The distinct non-empty settings among the entries `q`'s reader sees (ignoring
+        `q.setting`), sorted: the choices of a board's setting filter."""
+        query = (
+            select(Method.setting)
+            .select_from(LeaderboardEntry)
+            .join(Submission, Submission.id == LeaderboardEntry.submission_id)
+            .where(LeaderboardEntry.track_id == q.track_id, Method.setting != "")
+        )
+        unfiltered = BoardQuery(q.track_id, q.now, include_private_of=q.include_private_of)
+        query = self._visible(query, unfiltered).distinct()
+        return sorted(self.db.scalars(query))
+
+    def _ordered(
+        self,
+        query: Any,
+        table: type[LeaderboardEntry] | type[LeaderboardSessionEntry],
+        sort: BoardSort | None,
+        *,
+        limit: int | None,
+        offset: int,
+    ) -> list[tuple[Any, int]]:
+        """(row, its rank on the board) for one page of `query` in rank or `sort` order."""
+        rank_order = (
+            table.incomplete,
+            table.missing,
+            table.sort_value,
+            table.created_at,
+            table.submission_id,
+        )
+        if sort is None or sort == BoardSort("rank"):
+            # An index range of the rank index: the rank is the position.
+            rows = self.db.execute(query.order_by(*rank_order).offset(offset).limit(limit)).all()
+            return [(row, rank) for rank, row in enumerate(rows, start=offset + 1)]
+        rank = func.row_number().over(order_by=rank_order).label("rank")
+        query = query.add_columns(rank)
+        if sort.key == "rank":
+            query = query.order_by(rank.desc() if sort.descending else rank)
+        else:
+            value, missing = self._sort_value(table, sort.key)
+            query = query.order_by(missing, value.desc() if sort.descending else value, rank)
+        return [(row, row.rank) for row in self.db.execute(query.offset(offset).limit(limit))]
+
+    def _sort_value(
+        self, table: type[LeaderboardEntry] | type[LeaderboardSessionEntry], key: str
+    ) -> tuple[ColumnElement[Any], ColumnElement[int]]:
+        """(the value to order by, 1 when the entry has none else 0) of a sortable column."""
+        if key in ("method", "setting"):
+            text = Method.name if key == "method" else Method.setting
+            # Case-insensitive, in code-point order on both backends (PostgreSQL's default
+            # collation would order by the locale, SQLite's by bytes).
+            lowered: ColumnElement[Any] = func.lower(text)
+            if self.db.get_bind().dialect.name == "postgresql":
+                lowered = collate(lowered, "C")
+            return lowered, case((or_(text.is_(None), text == ""), 1), else_=0)
+        value: ColumnElement[Any]
+        if key == "runtime":
+            value = Method.runtime_s.expression
+        elif key == "date":
+            value = table.created_at.expression
+        else:
+            # A metric column: a number in the row's JSON `columns` (null or absent: no value).
+            value = table.columns[key].as_float()
+        return value, case((value.is_(None), 1), else_=0)

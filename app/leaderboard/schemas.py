@@ -59,6 +59,10 @@ class LeaderboardRead(BaseModel):
     total: int
     offset: int = 0
     limit: int | None = None
+    # The order shown: a column (`rank`, `method`, `setting`, `runtime`, `date` or a column key), asc
+    # or desc; each entry's `rank` is its place in the ranking whatever the order.
+    sort: str = "rank"
+    order: Literal["asc", "desc"] = "asc"
     entries: list[LeaderboardEntry]
 
 

@@ -15,6 +15,11 @@ which puts entries back in `queued`) never blanks the board: an entry keeps its 
 the new ones land. Every entry says which `gt_version` / `scorer_version` its numbers are for and
 whether they are the current ones (`current_versions`); `rescoring` says a new run is pending. The
 tie-breaker is the submission's upload time, which a re-score does not change.
+
+A board can be shown in another order (`sort`: rank, method, setting, runtime, date or any of its
+column keys; `order`: asc or desc, by default better first for a metric, newest first for the date,
+ascending otherwise). The database sorts and cuts the page; entries without a value come last in
+either order, ties keep the rank order, and every entry keeps its rank on the board.
 """
 
 from __future__ import annotations
@@ -29,7 +34,8 @@ from app.benchmarks.exceptions import TrackNotFound
 from app.benchmarks.kinds import TrackKind
 from app.benchmarks.metrics import COLUMNS, METRICS, SESSION_COLUMNS, TRACKS, Column
 from app.benchmarks.repository import BenchmarkRepository
-from app.leaderboard.repository import BoardQuery, LeaderboardRepository
+from app.leaderboard.exceptions import BadBoardQuery
+from app.leaderboard.repository import FIXED_SORTS, BoardQuery, BoardSort, LeaderboardRepository
 from app.models import ACTIVE_STATUSES, User, utcnow
 from app.models.leaderboard import LeaderboardEntry, LeaderboardSessionEntry
 from app.scoring import SCORER_VERSION
@@ -51,6 +57,36 @@ def column_reads(columns: tuple[Column, ...]) -> list[dict[str, Any]]:
     ]
 
 
+ORDERS = ("asc", "desc")
+
+
+def default_order(sort: str, columns: tuple[Column, ...]) -> str:
+    """Better first for a metric; newest first for the date; ascending (rank, name, fastest) otherwise."""
+    for column in columns:
+        if column.key == sort:
+            return "desc" if column.higher_is_better else "asc"
+    return "desc" if sort == "date" else "asc"
+
+
+def board_sort(
+    sort: str | None, order: str | None, columns: tuple[Column, ...], *, board: str
+) -> tuple[str, str]:
+    """The (sort, order) a board of `columns` is shown in; a value it cannot be sorted by raises
+    `BadBoardQuery` naming it and listing the allowed ones."""
+    sort = sort or "rank"
+    allowed = [*FIXED_SORTS, *(c.key for c in columns)]
+    if sort not in allowed:
+        raise BadBoardQuery(f"sort={sort!r} is not a column of {board} (allowed: {', '.join(allowed)})")
+    order = order or default_order(sort, columns)
+    if order not in ORDERS:
+        raise BadBoardQuery(f"order={order!r} is not an order (allowed: {', '.join(ORDERS)})")
+    return sort, order
+
+
+def _board_sort(sort: str, order: str) -> BoardSort:
+    return BoardSort(sort, descending=order == "desc")
+
+
 def leaderboard(
     db: Session,
     track_name: str,
@@ -61,12 +97,16 @@ def leaderboard(
     now: datetime | None = None,
     limit: int | None = None,
     offset: int = 0,
+    sort: str | None = None,
+    order: str | None = None,
 ) -> dict[str, Any]:
-    """One page (`limit` entries from rank `offset + 1`; every entry when `limit` is None) of the
-    ranked board of a track (module docstring): track facts, columns, `total` and the entries."""
+    """One page (`limit` entries from place `offset + 1` in `sort`/`order`, rank order by default;
+    every entry when `limit` is None) of the ranked board of a track (module docstring): track
+    facts, columns, `total`, the order shown and the entries."""
     now = now or utcnow()
     track = benchmarks.get_track(db, track_name)
     kind = TrackKind(track.kind)
+    sort, order = board_sort(sort, order, COLUMNS[kind], board=f"track {track.name!r}")
     spec = benchmarks.track_spec(track)
     version = BenchmarkRepository(db).current_gt_version(track.benchmark_id)
     query = BoardQuery(
@@ -76,11 +116,9 @@ def leaderboard(
         include_private_of=viewer.id if (include_mine and viewer is not None) else None,
     )
     repo = LeaderboardRepository(db)
-    rows = repo.page(query, limit=limit, offset=offset)
+    rows = repo.page(query, limit=limit, offset=offset, sort=_board_sort(sort, order))
     current_id = version.id if version is not None else None
-    entries = [
-        _entry(row[0], row, rank, viewer, current_id) for rank, row in enumerate(rows, start=offset + 1)
-    ]
+    entries = [_entry(row[0], row, rank, viewer, current_id) for row, rank in rows]
     return {
         "track": track.name,
         "kind": kind.value,
@@ -93,8 +131,16 @@ def leaderboard(
         "total": _total(repo, query, len(rows), limit, offset),
         "offset": offset,
         "limit": limit,
+        "sort": sort,
+        "order": order,
         "entries": entries,
     }
+
+
+def leaderboard_settings(db: Session, track_name: str, *, now: datetime | None = None) -> list[str]:
+    """The settings of a track's published entries (the choices of its setting filter), sorted."""
+    track = benchmarks.get_track(db, track_name)
+    return LeaderboardRepository(db).settings(BoardQuery(track.id, now or utcnow()))
 
 
 def _total(
@@ -148,13 +194,17 @@ def session_leaderboard(
     now: datetime | None = None,
     limit: int | None = None,
     offset: int = 0,
+    sort: str | None = None,
+    order: str | None = None,
 ) -> dict[str, Any]:
     """One session's ranking within a track: the published entries ordered by that session's own
     metric (odometry: drift t_err; mapping: ATE RMSE; place recognition: N_tp/L), sessions the
-    scorer could not score last. Paginated like `leaderboard`."""
+    scorer could not score last. Paginated and sortable like `leaderboard`."""
     now = now or utcnow()
     track = benchmarks.get_track(db, track_name)
     kind = TrackKind(track.kind)
+    board = f"track {track.name!r}, session {session_name!r}"
+    sort, order = board_sort(sort, order, SESSION_COLUMNS[kind], board=board)
     spec = benchmarks.track_spec(track)
     scored = BenchmarkRepository(db).track_entries(track.id)
     session = next((e.session for e in scored if e.session.name == session_name), None)
@@ -164,10 +214,10 @@ def session_leaderboard(
     current_id = version.id if version is not None else None
     query = BoardQuery(track.id, now)
     repo = LeaderboardRepository(db)
-    rows = repo.session_page(query, session.id, limit=limit, offset=offset)
+    rows = repo.session_page(query, session.id, limit=limit, offset=offset, sort=_board_sort(sort, order))
     rank_key = TRACKS[kind].session_rank_key(spec.rank_by)
     entries = []
-    for rank, row in enumerate(rows, start=offset + 1):
+    for row, rank in rows:
         session_entry: LeaderboardSessionEntry = row[0]
         entries.append(
             {
@@ -191,5 +241,7 @@ def session_leaderboard(
         "total": _total(repo, query, len(rows), limit, offset),
         "offset": offset,
         "limit": limit,
+        "sort": sort,
+        "order": order,
         "entries": entries,
     }

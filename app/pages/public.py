@@ -15,7 +15,7 @@ from app.core.deps import SessionDep, SettingsDep
 from app.leaderboard import service as leaderboards
 from app.models import utcnow
 from app.operations import service as operations
-from app.pages.tables import arrange
+from app.pages.tables import PAGE_SIZE, page_offset, table_view
 from app.pages.web import ROOT, PageUser, WebSessionDep, render
 from app.submissions import views as submission_views
 
@@ -32,7 +32,10 @@ def home(request: Request, db: SessionDep, user: PageUser, _: WebSessionDep) -> 
         benchmark = benchmark_read(db)
     except NoBenchmark:
         return render(request, "home.html", {"benchmark": None}, user=user)
-    boards = {t.name: leaderboards.leaderboard(db, t.name, viewer=user) for t in benchmark.tracks}
+    boards = {
+        t.name: leaderboards.leaderboard(db, t.name, viewer=user, limit=TOP_ENTRIES_ON_HOME)
+        for t in benchmark.tracks
+    }
     by_location: dict[str, list[Any]] = {}
     for session in benchmark.sessions:
         by_location.setdefault(session.location, []).append(session)
@@ -62,11 +65,23 @@ def leaderboard_page(
     setting: Annotated[str | None, Query(max_length=100)] = None,
     page: Annotated[int, Query(ge=1, le=100_000)] = 1,
 ) -> HTMLResponse:
-    """A track's ranking, sortable by any column and filtered by setting through the URL."""
+    """A track's ranking, sortable by any column and filtered by setting through the URL; the
+    service sorts and cuts the page, the ranks stay the board's."""
     setting = setting or None
-    board = leaderboards.leaderboard(db, track, viewer=user, setting=setting)
-    view = arrange(board["entries"], board["columns"], sort=sort, order=order, page=page)
-    settings_seen = sorted({e["setting"] for e in board["entries"] if e["setting"]} | {setting or ""} - {""})
+    board = leaderboards.leaderboard(
+        db,
+        track,
+        viewer=user,
+        setting=setting,
+        sort=sort,
+        order=order,
+        limit=PAGE_SIZE,
+        offset=page_offset(page),
+    )
+    view = table_view(board, page)
+    settings_seen = sorted(
+        set(leaderboards.leaderboard_settings(db, track)) | ({setting} if setting else set())
+    )
     return render(
         request,
         "leaderboard.html",
@@ -95,8 +110,10 @@ def session_leaderboard_page(
     page: Annotated[int, Query(ge=1, le=100_000)] = 1,
 ) -> HTMLResponse:
     """One session's ranking within a track."""
-    board = leaderboards.session_leaderboard(db, track, session, viewer=user)
-    view = arrange(board["entries"], board["columns"], sort=sort, order=order, page=page)
+    board = leaderboards.session_leaderboard(
+        db, track, session, viewer=user, sort=sort, order=order, limit=PAGE_SIZE, offset=page_offset(page)
+    )
+    view = table_view(board, page)
     return render(
         request,
         "leaderboard.html",

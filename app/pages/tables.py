@@ -1,35 +1,15 @@
-"""Sorting and paging a ranked board for display (pure functions over the service's result).
+"""A board page as the HTML table shows it: the service's page of entries (sorted and cut by the
+database, `app.leaderboard.service`) with the pager's numbers.
 
-The service ranks (DESIGN §5); a page may show the same entries ordered by another column. Ranks
-stay the service's, so "sorted by runtime" still shows where each entry stands. Entries without a
-value sort last in either order.
-
-This works on the whole board the service returns. Once the service pages the board itself
-(`limit`/`offset`), sorting by another column belongs in its query: then the page handler passes
-`sort`/`order`/`page` through and shows the result as it comes.
-"""
+Ranks stay the service's, so "sorted by runtime" still shows where each entry stands."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from app.core.errors import BadRequest
-
 PAGE_SIZE = 50
-FIXED_SORTS = {
-    "rank": "rank",
-    "method": "method_name",
-    "setting": "setting",
-    "runtime": "runtime_s",
-    "date": "created_at",
-}
-"""Sortable columns besides the track's metrics: URL name -> entry field."""
-
-
-class BadTableQuery(BadRequest):
-    code = "bad_query"
 
 
 @dataclass(frozen=True)
@@ -42,54 +22,20 @@ class TableView:
     total: int
 
 
-def default_order(sort: str, columns: Sequence[Mapping[str, Any]]) -> str:
-    """Better first for a metric; ascending (rank, name, oldest) otherwise; runtime fastest first."""
-    for column in columns:
-        if column["key"] == sort:
-            return "desc" if column["higher_is_better"] else "asc"
-    return "desc" if sort == "date" else "asc"
+def page_offset(page: int, page_size: int = PAGE_SIZE) -> int:
+    """The offset of page `page` (1-based) of `page_size` entries."""
+    return (page - 1) * page_size
 
 
-def arrange(
-    entries: Sequence[Mapping[str, Any]],
-    columns: Sequence[Mapping[str, Any]],
-    *,
-    sort: str | None,
-    order: str | None,
-    page: int,
-    page_size: int = PAGE_SIZE,
-) -> TableView:
-    """`entries` sorted by `sort` (a metric key or a `FIXED_SORTS` name) in `order`, cut to `page`."""
-    metric_keys = [c["key"] for c in columns]
-    sort = sort or "rank"
-    if sort not in FIXED_SORTS and sort not in metric_keys:
-        known = ", ".join([*FIXED_SORTS, *metric_keys])
-        raise BadTableQuery(f"sort={sort!r} is not a column (columns: {known})")
-    order = order or default_order(sort, columns)
-    if order not in ("asc", "desc"):
-        raise BadTableQuery(f"order={order!r}: use 'asc' or 'desc'")
-    if page < 1:
-        raise BadTableQuery(f"page={page}: pages start at 1")
-
-    def value(entry: Mapping[str, Any]) -> Any:
-        if sort in FIXED_SORTS:
-            raw = entry.get(FIXED_SORTS[sort])
-            return raw.lower() if isinstance(raw, str) else raw
-        return entry["metrics"].get(sort)
-
-    present = [e for e in entries if value(e) not in (None, "")]
-    missing = [e for e in entries if value(e) in (None, "")]
-    # Python's sort is stable, also with reverse=True: equal values keep the service's rank order.
-    present.sort(key=lambda e: e["rank"])
-    present.sort(key=value, reverse=order == "desc")
-    ordered = present + missing
-    pages = max(1, -(-len(ordered) // page_size))
-    start = (page - 1) * page_size
+def table_view(board: Mapping[str, Any], page: int, page_size: int = PAGE_SIZE) -> TableView:
+    """The table of one page of `board` (a `leaderboard` / `session_leaderboard` result read with
+    `limit=page_size, offset=page_offset(page)`)."""
+    total = int(board["total"])
     return TableView(
-        entries=ordered[start : start + page_size],
-        sort=sort,
-        order=order,
+        entries=list(board["entries"]),
+        sort=board["sort"],
+        order=board["order"],
         page=page,
-        pages=pages,
-        total=len(ordered),
+        pages=max(1, -(-total // page_size)),
+        total=total,
     )

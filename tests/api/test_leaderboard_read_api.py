@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import csv
 import io
+import re
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +15,7 @@ from sqlalchemy.orm import Session
 
 from app.leaderboard import endpoints
 from tests.leaderboard.fabricate import fabricate_entries
-from tests.service_helpers import load_tiny, make_user, token_for
+from tests.service_helpers import TEST_SESSIONS, load_tiny, make_user, token_for
 
 
 @pytest.fixture
@@ -160,3 +161,56 @@ def test_anonymous_pages_come_from_the_micro_cache_for_its_ttl_readers_with_a_to
         app.state.public_cache.ttl_s = 0.0
         fresh = client.get("/api/v1/leaderboards/odometry", params={"limit": 3})
         assert top not in [e["submission_id"] for e in fresh.json()["entries"]]
+
+
+def test_the_json_board_sorts_by_any_column_in_the_database_and_keeps_the_ranks(
+    client: Any, board: list[int]
+) -> None:
+    ranked = client.get("/api/v1/leaderboards/odometry", params={"limit": 1000}).json()["entries"]
+    rank_of = {e["submission_id"]: e["rank"] for e in ranked}
+    pages = [
+        client.get(
+            "/api/v1/leaderboards/odometry",
+            params={"sort": "ate_rmse_m", "order": "desc", "limit": 50, "offset": offset},
+        ).json()
+        for offset in (0, 50, 100)
+    ]
+    assert {(p["sort"], p["order"], p["total"]) for p in pages} == {("ate_rmse_m", "desc", 130)}
+    shown = [e for p in pages for e in p["entries"]]
+    values = [e["metrics"]["ate_rmse_m"] for e in shown]
+    assert len(shown) == 130 and values == sorted(values, reverse=True)
+    assert all(e["rank"] == rank_of[e["submission_id"]] for e in shown)
+    by_date = client.get("/api/v1/leaderboards/odometry", params={"sort": "date", "limit": 3}).json()
+    assert by_date["order"] == "desc"  # newest first by default
+    assert [e["submission_id"] for e in by_date["entries"]] == sorted(board)[-1:-4:-1]
+    session = client.get(
+        f"/api/v1/leaderboards/odometry/sessions/{TEST_SESSIONS[0]}", params={"sort": "method", "limit": 5}
+    ).json()
+    names = [e["method_name"].lower() for e in session["entries"]]
+    assert session["sort"] == "method" and names == sorted(names)
+
+
+@pytest.mark.parametrize(
+    ("params", "detail"),
+    [
+        (
+            {"sort": "nope"},
+            r"sort='nope' is not a column of {board} "
+            r"\(allowed: rank, method, setting, runtime, date, t_err_pct, ",
+        ),
+        ({"order": "up"}, r"order='up' is not an order \(allowed: asc, desc\)"),
+        ({"sort": "rank", "order": "ASC"}, r"order='ASC' is not an order \(allowed: asc, desc\)"),
+    ],
+)
+def test_a_bad_sort_or_order_is_a_400_naming_it_and_the_allowed_values(
+    client: Any, board: list[int], params: dict[str, str], detail: str
+) -> None:
+    session = TEST_SESSIONS[0]
+    for path, name in (
+        ("/api/v1/leaderboards/odometry", "track 'odometry'"),
+        (f"/api/v1/leaderboards/odometry/sessions/{session}", f"track 'odometry', session '{session}'"),
+    ):
+        response = client.get(path, params=params)
+        assert response.status_code == 400, path
+        assert response.json()["error"] == "bad_query"
+        assert re.match(detail.replace("{board}", re.escape(name)), response.json()["detail"]), path

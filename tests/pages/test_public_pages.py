@@ -157,7 +157,16 @@ def test_status_and_metrics_pages_show_their_facts(web: Any, tiny: Session) -> N
     assert "drivebench evaluate" in metrics
 
 
-def test_leaderboard_page_queries_do_not_grow_with_the_entries(web: Any, tiny: Session) -> None:
+@pytest.mark.parametrize(
+    "path",
+    [
+        "/leaderboards/odometry",
+        "/leaderboards/odometry?sort=runtime&order=desc",
+        "/leaderboards/odometry?sort=t_err_pct&setting=mono",
+        f"/leaderboards/odometry/sessions/{TEST_SESSIONS[0]}?sort=method",
+    ],
+)
+def test_leaderboard_page_queries_do_not_grow_with_the_entries(web: Any, tiny: Session, path: str) -> None:
     alice = make_user(tiny, "alice")
 
     def queries_for_board() -> int:
@@ -170,18 +179,35 @@ def test_leaderboard_page_queries_do_not_grow_with_the_entries(web: Any, tiny: S
 
         event.listen(Engine, "before_cursor_execute", counter)
         try:
-            assert web.get("/leaderboards/odometry").status_code == 200
+            assert web.get(path).status_code == 200
         finally:
             event.remove(Engine, "before_cursor_execute", counter)
         return count
 
-    scored(tiny, alice, "m1")
+    scored(tiny, alice, "m1", setting="mono")
     one = queries_for_board()
     for name in ("m2", "m3", "m4"):
-        scored(tiny, make_user(tiny, f"user-{name}"), name)
-    assert _methods_in_order(web.get("/leaderboards/odometry").text) == ["m1", "m2", "m3", "m4"]
+        scored(tiny, make_user(tiny, f"user-{name}"), name, setting="mono")
+    assert _methods_in_order(web.get(path).text) == ["m1", "m2", "m3", "m4"]
     assert one > 0
     assert queries_for_board() == one
+
+
+def test_a_sorted_page_shows_the_boards_ranks_and_pages_in_the_database(web: Any, tiny: Session) -> None:
+    from tests.leaderboard.fabricate import fabricate_entries
+
+    fabricate_entries(tiny, "odometry", 120, users=4)
+    first = web.get("/leaderboards/odometry?sort=t_err_pct&order=desc").text
+    third = web.get("/leaderboards/odometry?sort=t_err_pct&order=desc&page=3").text
+    ranks = [int(r) for r in re.findall(r"<tr(?: class=\"incomplete\")?>\n  <td>(\d+)</td>", first)]
+    assert len(ranks) == 50 and len(set(ranks)) == 50 and ranks != sorted(ranks)
+    assert "page 1 of 3" in first and "page 3 of 3" in third
+    assert len(_methods_in_order(third)) == 20
+    assert 'href="?sort=t_err_pct&amp;order=desc&amp;page=2">next' in first
+    board = web.get(
+        "/api/v1/leaderboards/odometry", params={"sort": "t_err_pct", "order": "desc", "limit": 50}
+    )
+    assert [e["rank"] for e in board.json()["entries"]] == ranks
 
 
 def test_home_links_each_tracks_per_session_boards_and_they_answer(web: Any, tiny: Session) -> None:

@@ -1,71 +1,22 @@
-"""Sorting and paging a ranked board for display; number formatting of the tables."""
+"""Paging a board for display (its sorting is the service's: tests/leaderboard/test_board_sort.py);
+number formatting of the tables."""
 
 from __future__ import annotations
 
-from typing import Any
-
 import pytest
 
-from app.pages.tables import BadTableQuery, arrange
+from app.pages.tables import page_offset, table_view
 from app.pages.web import fmt_number
 
-COLUMNS = [
-    {"key": "t_err_pct", "label": "t_err", "unit": "%", "higher_is_better": False},
-    {"key": "coverage", "label": "coverage", "unit": "", "higher_is_better": True},
-]
 
-
-def _entry(rank: int, name: str, t_err: float | None, coverage: float | None, runtime_s: float | None) -> Any:
-    return {
-        "rank": rank,
-        "method_name": name,
-        "setting": "",
-        "runtime_s": runtime_s,
-        "created_at": None,
-        "metrics": {"t_err_pct": t_err, "coverage": coverage},
-    }
-
-
-ENTRIES = [
-    _entry(1, "a", 0.5, 0.9, 2.0),
-    _entry(2, "B", 0.5, 1.0, None),
-    _entry(3, "c", None, 0.9, 1.0),
-    _entry(4, "d", 2.0, None, 3.0),
-]
-
-
-def _names(**kwargs: Any) -> list[str]:
-    return [e["method_name"] for e in arrange(ENTRIES, COLUMNS, page=1, **kwargs).entries]
-
-
-def test_default_is_the_services_rank_and_a_metric_sorts_better_first_missing_last() -> None:
-    assert _names(sort=None, order=None) == ["a", "B", "c", "d"]
-    assert _names(sort="t_err_pct", order=None) == ["a", "B", "d", "c"]  # lower is better; ties by rank
-    assert _names(sort="coverage", order=None) == ["B", "a", "c", "d"]  # higher is better
-    assert _names(sort="t_err_pct", order="desc") == ["d", "a", "B", "c"]  # missing stays last
-    assert _names(sort="runtime", order=None) == ["c", "a", "d", "B"]
-    assert _names(sort="method", order=None) == ["a", "B", "c", "d"]  # case-insensitive
-
-
-def test_pages_cut_the_sorted_entries() -> None:
-    first = arrange(ENTRIES, COLUMNS, sort="runtime", order=None, page=1, page_size=3)
-    second = arrange(ENTRIES, COLUMNS, sort="runtime", order=None, page=2, page_size=3)
-    assert (first.pages, first.total) == (2, 4)
-    assert [e["method_name"] for e in first.entries + second.entries] == ["c", "a", "d", "B"]
-    assert arrange([], COLUMNS, sort=None, order=None, page=1).pages == 1
-
-
-@pytest.mark.parametrize(
-    ("kwargs", "message"),
-    [
-        ({"sort": "nope", "order": None, "page": 1}, "sort='nope' is not a column"),
-        ({"sort": "rank", "order": "up", "page": 1}, "order='up'"),
-        ({"sort": "rank", "order": None, "page": 0}, "page=0"),
-    ],
-)
-def test_bad_queries_say_what_is_allowed(kwargs: dict[str, Any], message: str) -> None:
-    with pytest.raises(BadTableQuery, match=message):
-        arrange(ENTRIES, COLUMNS, **kwargs)
+def test_the_table_shows_the_services_page_and_counts_the_pages() -> None:
+    board = {"total": 101, "sort": "runtime", "order": "desc", "entries": [{"rank": 7}, {"rank": 3}]}
+    view = table_view(board, 3, page_size=50)
+    assert (view.pages, view.total, view.page, view.sort, view.order) == (3, 101, 3, "runtime", "desc")
+    assert [e["rank"] for e in view.entries] == [7, 3]  # as the service ordered them
+    assert table_view({**board, "total": 0, "entries": []}, 1).pages == 1
+    assert table_view({**board, "total": 100}, 1, page_size=50).pages == 2
+    assert (page_offset(1), page_offset(3, page_size=50)) == (0, 100)
 
 
 @pytest.mark.parametrize(
