@@ -9,7 +9,8 @@ test benchmark and fabricates `--entries` published, scored odometry entries
 (tests/leaderboard/fabricate.py), starts `drivebench api --workers N` (uvicorn) against it, then
 loads each endpoint with `wrk` (Debian package `wrk`) and reports requests/s and latency
 percentiles, plus the board's first-page p50 as a ratio of the health endpoint's p50 measured in
-the same run. The targets (issue 9): first page p99 < 100 ms, >= 300 req/s, p50 within 3x of
+the same run. The HTML leaderboard page (`/leaderboards/odometry`, anonymous, first page, sorted
+and deep pages) is loaded in the same run as its JSON endpoint. The targets (issue 9): first page p99 < 100 ms, >= 300 req/s, p50 within 3x of
 health. `--write` stores the report in bench/results/read.txt.
 
 wrk runs on the same 2 cores as the API processes, so the figures include the load generator's
@@ -126,6 +127,8 @@ def main() -> int:
         "DATABASE_URL": url,
         "BROKER_URL": REDIS_URL,
         "DATA_DIR": str(work / "data"),
+        # This tree's code, not whatever checkout the virtualenv's `drivebench` was installed from.
+        "PYTHONPATH": str(ROOT),
     }
     drivebench = str(Path(sys.executable).with_name("drivebench"))
     argv = [drivebench, "api", "--host", "127.0.0.1", "--port", str(port), "--workers", str(args.api_workers)]
@@ -148,7 +151,11 @@ def main() -> int:
             ("board, first page (100)", "/api/v1/leaderboards/odometry"),
             ("board, page at offset 5000", "/api/v1/leaderboards/odometry?offset=5000"),
             ("board, setting filter", "/api/v1/leaderboards/odometry?setting=stereo"),
+            ("board sorted by ATE, first page", "/api/v1/leaderboards/odometry?sort=ate_rmse_m"),
             ("session board, first page", f"/api/v1/leaderboards/odometry/sessions/{session}"),
+            ("HTML board, first page (50)", "/leaderboards/odometry"),
+            ("HTML board sorted by ATE", "/leaderboards/odometry?sort=ate_rmse_m"),
+            ("HTML board, page 100", "/leaderboards/odometry?page=100"),
             ("benchmark", "/api/v1/benchmark"),
             ("status", "/api/v1/status"),
         ]
@@ -175,11 +182,14 @@ def main() -> int:
             f"{r['non_2xx']:8.0f}"
         )
     first = results["board, first page (100)"]
+    html = results["HTML board, first page (50)"]
     ratio = first["p50"] / results["health"]["p50"]
     lines += [
         "",
         f"first page p50 / health p50 = {ratio:.2f} (target <= 3)",
         f"first page p99 = {first['p99']:.1f} ms (target < 100), {first['rps']:.0f} req/s (target >= 300)",
+        f"HTML first page p50 = {html['p50']:.1f} ms, p99 = {html['p99']:.1f} ms, {html['rps']:.0f} req/s "
+        f"(JSON first page in the same run: p50 {first['p50']:.1f} ms, p99 {first['p99']:.1f} ms)",
     ]
     report = "\n".join(lines) + "\n"
     print(report, end="")

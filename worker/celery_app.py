@@ -15,6 +15,11 @@ Configuration follows Celery's guidance for long, idempotent tasks (STYLE.md):
   submission; and Redis never redelivers a message whose task may still run or hold a live lease.
   The lease is separate from the time limits: a long scoring keeps its lease by renewing it, and
   a dead worker loses it within `LEASE_S` instead of the whole time limit.
+- A lost broker is waited for as long as it is away (`broker_connection_max_retries` None unless
+  `BROKER_CONNECTION_MAX_RETRIES` is set): with Celery's default budget (100 tries, about 48
+  minutes) a worker exits with "Unrecoverable error: OperationalError" during a long Redis
+  outage, and nothing scores until someone restarts it. When the broker is back the worker
+  reconnects within one retry interval (at most 30 s) and the sweeper re-sends what the outage lost.
 - JSON only: a task message is `["scoring.score_submission", [submission_id]]`; nothing pickled.
 - No database engine at import: `worker_process_init` creates one per pool process (a forked
   child must never reuse its parent's connections); `worker_process_shutdown` disposes of it.
@@ -78,6 +83,9 @@ def celery_config(settings: Settings) -> dict[str, Any]:
         "broker_url": settings.broker_url,
         "broker_transport_options": broker_transport_options(settings),
         "broker_connection_retry_on_startup": True,
+        "broker_connection_retry": True,
+        # None: retry for as long as the broker is away (module docstring).
+        "broker_connection_max_retries": settings.broker_connection_max_retries,
         "task_serializer": "json",
         "result_serializer": "json",
         "accept_content": ["json"],

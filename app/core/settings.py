@@ -83,6 +83,10 @@ class Settings(BaseSettings):
     lease_heartbeat_s: float = Field(default=15.0, gt=0)
     task_time_limit_s: float = Field(default=600.0, gt=0)
     queued_resend_s: float = Field(default=60.0, gt=0)
+    # How many times a worker tries to reach a broker it lost before it gives up and exits; unset:
+    # it keeps trying (every 2, 4, ... at most 30 s) for as long as the broker is away. Celery's own
+    # default, 100 tries (about 48 minutes), ends a worker in a long Redis outage.
+    broker_connection_max_retries: int | None = Field(default=None, ge=1)
     max_attempts: int = Field(default=3, ge=1)
 
     # How long a SQLite connection waits for another writer's lock before giving up (a request then

@@ -228,3 +228,52 @@ class FlakyTcpProxy:
         self._closed = True
         self.down()
         self._listener.close()
+
+
+class ThrowawayRedis:
+    """A `redis-server` of this test alone on a free port, without persistence, that the test can
+    stop and start again on the same port: a broker restart that loses every message."""
+
+    def __init__(self, workdir: Path) -> None:
+        self.port = free_port()
+        self.workdir = workdir
+        workdir.mkdir(parents=True, exist_ok=True)
+        self.popen: subprocess.Popen[bytes] | None = None
+        self.start()
+
+    @property
+    def url(self) -> str:
+        return f"redis://127.0.0.1:{self.port}/0"
+
+    def start(self) -> None:
+        argv = [
+            "redis-server",
+            "--port",
+            str(self.port),
+            "--bind",
+            "127.0.0.1",
+            "--save",
+            "",
+            "--appendonly",
+            "no",
+        ]
+        with (self.workdir / "redis.log").open("ab") as log:
+            self.popen = subprocess.Popen(
+                [*argv, "--dir", str(self.workdir)],
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,
+            )
+        client = redis.Redis(host="127.0.0.1", port=self.port)
+        wait_for(client.ping, timeout_s=20, what=f"redis-server on port {self.port}")
+        client.close()
+
+    def stop(self) -> None:
+        if self.popen is not None and self.popen.poll() is None:
+            self.popen.terminate()
+            try:
+                self.popen.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                self.popen.kill()
+                self.popen.wait(timeout=15)
+        self.popen = None

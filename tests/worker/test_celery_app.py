@@ -81,6 +81,18 @@ def test_config_is_json_only_late_ack_prefetch_one(tmp_path: Path) -> None:
     assert config["beat_schedule"]["sweep-submissions"]["task"] == SWEEP_TASK
 
 
+def test_a_lost_broker_is_retried_for_as_long_as_it_is_away_unless_a_budget_is_set(tmp_path: Path) -> None:
+    # Celery's default (100 tries, ~48 min) ends a worker in a long Redis outage; None never gives up
+    # (kombu's retry_over_time stops only when max_retries is not None).
+    config = celery_config(_settings(tmp_path))
+    assert config["broker_connection_retry"] is True
+    assert config["broker_connection_max_retries"] is None
+    budget = celery_config(_settings(tmp_path, broker_connection_max_retries=5))
+    assert budget["broker_connection_max_retries"] == 5
+    with pytest.raises(ValueError, match="broker_connection_max_retries"):
+        _settings(tmp_path, broker_connection_max_retries=0)  # Celery's 0 means "never retry"
+
+
 def test_filesystem_broker_gets_shared_folders_not_a_visibility_timeout(tmp_path: Path) -> None:
     settings = _settings(tmp_path, broker_url=f"filesystem://{tmp_path}/broker")
     options = broker_transport_options(settings)

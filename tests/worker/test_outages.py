@@ -1,17 +1,39 @@
-"""Outages longer than the retries (issue 9 §4): a database that stays away after the worker's
-transient-retry budget is spent. Afterwards every accepted submission is scored, exactly once, with
-no manual step: the claim never committed, so the submissions are still `queued`, and the sweeper
-re-sends them once it reaches the database again."""
+"""Outages longer than the retries (issue 9 §4). A database that stays away after the worker's
+transient-retry budget is spent: the claim never committed, so the submissions are still `queued`,
+and the sweeper re-sends them once it reaches the database again. A Redis that stays away longer
+than Celery's reconnect budget would allow, and comes back empty: the worker keeps trying (no
+budget, `BROKER_CONNECTION_MAX_RETRIES` unset), the API keeps accepting uploads, and the sweeper
+re-sends the lost messages. Afterwards every accepted submission is scored, exactly once, with no
+manual step."""
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from urllib.parse import urlsplit
 
+import httpx
 import pytest
 
-from tests.e2e.procs import FlakyTcpProxy, Proc, drivebench, wait_for, worker_argv, worker_ready
-from tests.e2e.stack import create_submission, service_env, settings_for, submission_row, wait_status
+from tests.e2e.procs import (
+    FlakyTcpProxy,
+    Proc,
+    ThrowawayRedis,
+    drivebench,
+    wait_for,
+    worker_argv,
+    worker_ready,
+)
+from tests.e2e.stack import (
+    Stack,
+    create_submission,
+    service_env,
+    settings_for,
+    submission_row,
+    submit,
+    wait_status,
+    wait_terminal,
+)
 from tests.service_helpers import TEST_SESSIONS, trajectory_archive
 from tests.worker.conftest import PreparedService
 from tests.worker.test_tasks import _results
@@ -65,3 +87,74 @@ def test_a_database_outage_longer_than_the_retry_budget_ends_with_every_submissi
         for proc in (sweeper, worker):
             proc.stop()
         proxy.close()
+
+
+# Reconnect tries the worker must survive: more than a budget of this many would allow, and long
+# enough (2 + 4 + 6 + 8 + 10 s between tries) that Redis is away for about half a minute.
+OUTAGE_TRIES = 5
+
+
+@pytest.mark.services
+@pytest.mark.timeout(600)
+def test_a_redis_outage_longer_than_the_reconnect_budget_ends_with_every_submission_scored_once(
+    prepared: PreparedService, tmp_path: Path
+) -> None:
+    redis_server = ThrowawayRedis(tmp_path / "redis")
+    env = service_env(prepared.database_url, redis_server.url, tmp_path / "data", QUEUED_RESEND_S="5")
+    stack = Stack(env, tmp_path / "logs")
+    sweeper = Proc("sweeper", drivebench("sweeper", "--interval", "2"), env, tmp_path / "logs")
+    try:
+        stack.start_api()
+        worker = stack.start_worker("redis-outage@test")
+        # Beside it, a worker with a reconnect budget, as Celery has by default (100 tries, ~48 min):
+        # what the default worker would do in an outage longer than that.
+        budgeted = stack.start_worker("budgeted@test", {**env, "BROKER_CONNECTION_MAX_RETRIES": "2"})
+        queued_before = submit(
+            stack.url, prepared.token, trajectory_archive(scale=1.010), track="odometry", method="before"
+        )["id"]
+        # Let the first one be scored, then take Redis away with whatever it held.
+        wait_terminal(stack.url, prepared.token, [queued_before], timeout_s=120)
+        redis_server.stop()
+        ids = []
+        for i in range(2):
+            started = time.monotonic()
+            body = submit(
+                stack.url,
+                prepared.token,
+                trajectory_archive(scale=1.020 + i / 1000),
+                track="odometry",
+                method=f"redis-outage-{i}",
+            )
+            assert body["status"] == "queued"
+            assert time.monotonic() - started < 30, "an upload waits a bounded time for the broker"
+            ids.append(body["id"])
+        health = httpx.get(f"{stack.url}/api/v1/health", timeout=30)
+        assert health.json()["broker"].startswith("error"), health.text  # said, not hung
+        wait_for(
+            lambda: worker.log().count("consumer: Cannot connect to redis") >= OUTAGE_TRIES,
+            timeout_s=240,
+            what=f"the worker to fail {OUTAGE_TRIES} reconnect tries",
+            poll_s=1.0,
+        )
+        assert worker.popen.poll() is None, f"the worker gave up:\n{worker.log()[-3000:]}"
+        assert f"({OUTAGE_TRIES}/None)" in worker.log(), "tries without a budget"
+        wait_for(lambda: budgeted.popen.poll() is not None, timeout_s=30, what="the budgeted worker to exit")
+        assert "Unrecoverable error: OperationalError" in budgeted.log()
+        assert sweeper.popen.poll() is None, f"the sweeper died:\n{sweeper.log()[-3000:]}"
+        for submission_id in ids:
+            assert submission_row(prepared.database_url, submission_id).status == "queued"
+
+        back = time.monotonic()
+        redis_server.start()  # empty: the outage lost every message
+        final = wait_terminal(stack.url, prepared.token, ids, timeout_s=180)
+        recovery_s = time.monotonic() - back
+        for submission_id in ids:
+            row = submission_row(prepared.database_url, submission_id)
+            assert (final[submission_id]["status"], row.attempts) == ("scored", 1), row.error
+            assert _results(prepared.database_url, submission_id) == (1, len(TEST_SESSIONS))
+        assert worker.popen.poll() is None and sweeper.popen.poll() is None
+        print(f"redis outage: every submission scored {recovery_s:.1f} s after Redis came back")
+    finally:
+        sweeper.stop()
+        stack.stop()
+        redis_server.stop()
