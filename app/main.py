@@ -219,7 +219,12 @@ def create_app(
     app.add_middleware(
         PublicPageCache,
         cache=app.state.public_cache,
-        prefixes=(f"{API_PREFIX}/leaderboards/", f"{API_PREFIX}/benchmark", f"{API_PREFIX}/status"),
+        prefixes=(
+            f"{API_PREFIX}/leaderboards/",
+            f"{API_PREFIX}/benchmark",
+            f"{API_PREFIX}/status",
+            "/leaderboards/",
+        ),
     )
     app.add_middleware(SecurityHeaders, docs_paths=("/api/docs", "/api/redoc"))
     app.add_middleware(RequestObservability)  # outermost: ids, one log line and metrics per request

@@ -39,8 +39,12 @@ def _matches(if_none_match: str, etag: str) -> bool:
 
 @dataclass(frozen=True)
 class Rendered:
+    """A response body kept for replay: its ETag, media type and the headers its route set."""
+
     body: bytes
     etag: str
+    media_type: str = "application/json"
+    headers: tuple[tuple[str, str], ...] = ()
 
 
 class MicroCache:
@@ -130,6 +134,59 @@ def public_json(request: Request, render: Callable[[], BaseModel], *, public: bo
     return cached_json(request, rendered, public=public)
 
 
+def anonymous(request: Request) -> bool:
+    """No credentials of any kind (no `Authorization`, no cookie): what `PublicPageCache` serves."""
+    return "authorization" not in request.headers and "cookie" not in request.headers
+
+
+# Headers of a rendered page that are replayed with it; anything else it set (a cookie above all)
+# makes it unfit to share.
+_REPLAYED = frozenset({"content-security-policy", "referrer-policy", "x-content-type-options"})
+
+
+def public_page(request: Request, render: Callable[[], Response]) -> Response:
+    """An HTML page with an ETag; for an anonymous reader it comes from the process's micro-cache
+    when rendered less than `PUBLIC_CACHE_S` ago. A rendering is shared only when it is a 200 that
+    sets no cookie and was made for a reader without credentials: a page for a logged-in user, or
+    one carrying a CSRF token (which sets the session cookie), is never kept."""
+    cache: MicroCache = request.app.state.public_cache
+    public = anonymous(request)
+    key = f"{request.url.path}?{request.url.query}"
+    rendered = cache.get(key) if public else None
+    if rendered is None:
+        response = render()
+        names = {name.lower() for name in response.headers}
+        if (
+            not public
+            or response.status_code != 200
+            or names - _REPLAYED - {"content-type", "content-length"}
+        ):
+            response.headers["Cache-Control"] = "private, no-cache"
+            response.headers["Vary"] = VARY
+            return response
+        rendered = Rendered(
+            bytes(response.body),
+            etag_of(bytes(response.body)),
+            media_type=response.media_type or "text/html",
+            headers=tuple((k, v) for k, v in response.headers.items() if k.lower() in _REPLAYED),
+        )
+        cache.put(key, rendered)
+    return replay(request, rendered)
+
+
+def replay(request: Request, rendered: Rendered) -> Response:
+    """A public rendering with its ETag; 304 when the client already has these bytes."""
+    headers = {
+        **dict(rendered.headers),
+        "ETag": rendered.etag,
+        "Cache-Control": f"public, max-age={PUBLIC_MAX_AGE_S}",
+        "Vary": VARY,
+    }
+    if _matches(request.headers.get("if-none-match", ""), rendered.etag):
+        return Response(status_code=304, headers=headers)
+    return Response(rendered.body, media_type=rendered.media_type, headers=headers)
+
+
 def cached_json(request: Request, payload: BaseModel | Rendered, *, public: bool) -> Response:
     """`payload` as JSON with an ETag; 304 when the client already has these bytes."""
     rendered = payload if isinstance(payload, Rendered) else render_json(payload)
@@ -145,8 +202,9 @@ def cached_json(request: Request, payload: BaseModel | Rendered, *, public: bool
 
 
 class PublicPageCache:
-    """ASGI middleware answering anonymous GETs of cached public pages before routing: no database
-    slot, no session, no thread. Only what an endpoint put in the `MicroCache` under the same key
+    """ASGI middleware answering anonymous GETs of cached public pages (JSON boards and the HTML
+    leaderboard pages) before routing: no database slot, no session, no thread. Only what an
+    endpoint put in the `MicroCache` under the same key
     (path and query) within its TTL is served; a request with credentials (an `Authorization`
     header or a cookie) always reaches its endpoint."""
 
@@ -169,6 +227,7 @@ class PublicPageCache:
             await self.app(scope, receive, send)
             return
         response_headers = {
+            **dict(rendered.headers),
             "ETag": rendered.etag,
             "Cache-Control": f"public, max-age={PUBLIC_MAX_AGE_S}",
             "Vary": VARY,
@@ -176,6 +235,6 @@ class PublicPageCache:
         if _matches(headers.get(b"if-none-match", b"").decode("latin-1"), rendered.etag):
             await Response(status_code=304, headers=response_headers)(scope, receive, send)
             return
-        await Response(rendered.body, media_type="application/json", headers=response_headers)(
+        await Response(rendered.body, media_type=rendered.media_type, headers=response_headers)(
             scope, receive, send
         )

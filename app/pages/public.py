@@ -6,12 +6,13 @@ from functools import lru_cache
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request
-from fastapi.responses import HTMLResponse
+from fastapi.responses import HTMLResponse, Response
 from markdown_it import MarkdownIt
 
 from app.benchmarks.endpoints import benchmark_read
 from app.benchmarks.exceptions import NoBenchmark
 from app.core.deps import SessionDep, SettingsDep
+from app.core.http import public_page
 from app.leaderboard import service as leaderboards
 from app.models import utcnow
 from app.operations import service as operations
@@ -64,37 +65,39 @@ def leaderboard_page(
     order: Annotated[str | None, Query(max_length=4)] = None,
     setting: Annotated[str | None, Query(max_length=100)] = None,
     page: Annotated[int, Query(ge=1, le=100_000)] = 1,
-) -> HTMLResponse:
+) -> Response:
     """A track's ranking, sortable by any column and filtered by setting through the URL; the
-    service sorts and cuts the page, the ranks stay the board's."""
+    service sorts and cuts the page, the ranks stay the board's. Anonymous views are shared
+    through the micro-cache (`public_page`)."""
     setting = setting or None
-    board = leaderboards.leaderboard(
-        db,
-        track,
-        viewer=user,
-        setting=setting,
-        sort=sort,
-        order=order,
-        limit=PAGE_SIZE,
-        offset=page_offset(page),
-    )
-    view = table_view(board, page)
-    settings_seen = sorted(
-        set(leaderboards.leaderboard_settings(db, track)) | ({setting} if setting else set())
-    )
-    return render(
-        request,
-        "leaderboard.html",
-        {
-            "board": board,
-            "view": view,
-            "setting": setting,
-            "settings_seen": settings_seen,
-            "gt_version": board["gt_version"],
-            "session_name": None,
-        },
-        user=user,
-    )
+
+    def page_html() -> Response:
+        board = leaderboards.leaderboard(
+            db,
+            track,
+            viewer=user,
+            setting=setting,
+            sort=sort,
+            order=order,
+            limit=PAGE_SIZE,
+            offset=page_offset(page),
+        )
+        settings_seen = set(leaderboards.leaderboard_settings(db, track)) | ({setting} if setting else set())
+        return render(
+            request,
+            "leaderboard.html",
+            {
+                "board": board,
+                "view": table_view(board, page),
+                "setting": setting,
+                "settings_seen": sorted(settings_seen),
+                "gt_version": board["gt_version"],
+                "session_name": None,
+            },
+            user=user,
+        )
+
+    return public_page(request, page_html)
 
 
 @router.get("/leaderboards/{track}/sessions/{session:path}", response_class=HTMLResponse)
@@ -108,25 +111,28 @@ def session_leaderboard_page(
     sort: Annotated[str | None, Query(max_length=50)] = None,
     order: Annotated[str | None, Query(max_length=4)] = None,
     page: Annotated[int, Query(ge=1, le=100_000)] = 1,
-) -> HTMLResponse:
-    """One session's ranking within a track."""
-    board = leaderboards.session_leaderboard(
-        db, track, session, viewer=user, sort=sort, order=order, limit=PAGE_SIZE, offset=page_offset(page)
-    )
-    view = table_view(board, page)
-    return render(
-        request,
-        "leaderboard.html",
-        {
-            "board": board,
-            "view": view,
-            "setting": None,
-            "settings_seen": [],
-            "gt_version": board["gt_version"],
-            "session_name": board["session"],
-        },
-        user=user,
-    )
+) -> Response:
+    """One session's ranking within a track (anonymous views shared like the track's board)."""
+
+    def page_html() -> Response:
+        board = leaderboards.session_leaderboard(
+            db, track, session, viewer=user, sort=sort, order=order, limit=PAGE_SIZE, offset=page_offset(page)
+        )
+        return render(
+            request,
+            "leaderboard.html",
+            {
+                "board": board,
+                "view": table_view(board, page),
+                "setting": None,
+                "settings_seen": [],
+                "gt_version": board["gt_version"],
+                "session_name": board["session"],
+            },
+            user=user,
+        )
+
+    return public_page(request, page_html)
 
 
 @router.get("/status", response_class=HTMLResponse)

@@ -256,3 +256,82 @@ def test_an_incomplete_entry_is_marked_and_ranked_below_and_its_session_row_says
     )
     page = web.get(f"/submissions/{partial.id}").text
     assert "<td>no</td>" in page  # the session that could not be scored
+
+
+def test_anonymous_board_pages_are_shared_for_the_ttl_pages_of_a_logged_in_user_never(
+    api_settings: Any, broker: Any, tiny: Session
+) -> None:
+    from fastapi.testclient import TestClient
+    from sqlalchemy import update
+
+    from app.main import create_app
+    from app.models import Submission
+    from app.pages.web import CONTENT_SECURITY_POLICY
+    from tests.pages.conftest import log_in
+
+    alice = make_user(tiny, "alice")
+    top = scored(tiny, alice, "first-method")
+    scored(tiny, alice, "second-method")
+    app = create_app(api_settings.model_copy(update={"public_cache_s": 60.0}))
+    with (
+        TestClient(app, base_url="https://testserver") as visitor,
+        TestClient(app, base_url="https://testserver") as member,
+    ):
+        first = visitor.get("/leaderboards/odometry")
+        assert first.status_code == 200 and "first-method" in first.text
+        assert first.headers["cache-control"] == "public, max-age=10" and "set-cookie" not in first.headers
+        assert first.headers["content-security-policy"] == CONTENT_SECURITY_POLICY
+        assert first.headers["content-type"].startswith("text/html")
+        tiny.execute(update(Submission).where(Submission.id == top).values(hidden=True))
+        tiny.commit()
+        again = visitor.get("/leaderboards/odometry")
+        assert again.headers["etag"] == first.headers["etag"] and again.text == first.text  # within the TTL
+        assert again.headers["content-security-policy"] == CONTENT_SECURITY_POLICY
+        assert (
+            visitor.get(
+                "/leaderboards/odometry", headers={"If-None-Match": first.headers["etag"]}
+            ).status_code
+            == 304
+        )
+        assert "first-method" not in visitor.get("/leaderboards/odometry?sort=method").text  # its own key
+
+        log_in(member)  # a write through this process: its renderings are forgotten (read your writes)
+        own = member.get("/leaderboards/odometry")
+        assert own.headers["cache-control"] == "private, no-cache"
+        assert '<a href="/account">alice</a>' in own.text  # rendered for this reader
+        # The member's rendering is not kept for visitors: they get one of their own, then share it.
+        shared = visitor.get("/leaderboards/odometry")
+        assert '<a href="/account">' not in shared.text and "first-method" not in shared.text
+        assert shared.headers["cache-control"] == "public, max-age=10" and "set-cookie" not in shared.headers
+        assert visitor.get("/leaderboards/odometry").headers["etag"] == shared.headers["etag"]
+
+
+def test_a_page_that_sets_a_cookie_is_never_shared() -> None:
+    from types import SimpleNamespace
+
+    from fastapi import Request
+    from fastapi.responses import HTMLResponse
+
+    from app.core.http import MicroCache, public_page
+
+    cache = MicroCache(60.0)
+    scope = {
+        "type": "http",
+        "method": "GET",
+        "path": "/leaderboards/odometry",
+        "query_string": b"",
+        "headers": [],
+        "app": SimpleNamespace(state=SimpleNamespace(public_cache=cache)),
+    }
+
+    def with_cookie() -> HTMLResponse:
+        response = HTMLResponse("<p>a form with a CSRF token</p>")
+        response.set_cookie("drivebench_session", "secret")
+        return response
+
+    response = public_page(Request(scope), with_cookie)
+    assert response.headers["cache-control"] == "private, no-cache" and "set-cookie" in response.headers
+    assert cache.peek("/leaderboards/odometry?") is None
+    shared = public_page(Request(scope), lambda: HTMLResponse("<p>plain</p>"))
+    assert shared.headers["cache-control"] == "public, max-age=10"
+    assert cache.peek("/leaderboards/odometry?") is not None
