@@ -11,6 +11,7 @@ and only a real bug reaches the catch-all, which logs it and returns a generic 5
 
 from __future__ import annotations
 
+import gc
 import logging
 import uuid
 from collections.abc import AsyncIterator
@@ -178,7 +179,14 @@ def create_app(
     async def lifespan(_: FastAPI) -> AsyncIterator[None]:
         ensure_thread_capacity(settings.db_pool_size)
         await run_in_threadpool(refresh_stale_boards, database)
+        # What exists now (modules, routes, templates, the ORM's registries: ~140 000 objects) lives
+        # as long as the process: keep it out of the collector. A full collection that walks it
+        # stops the whole process, event loop included, for ~100 ms on this machine (5 ms frozen),
+        # which was the tail of every read (bench/README.md, bench_read.py).
+        gc.collect()
+        gc.freeze()
         yield
+        gc.unfreeze()  # an app made and closed in a longer-lived process (tests) leaves nothing pinned
         database.dispose()
         queue.close()
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from typing import Any
 
 from app.core.http import MicroCache, Rendered
 
@@ -40,3 +41,21 @@ def test_ttl_zero_turns_the_cache_off_and_the_oldest_entries_go_first() -> None:
     for key in ("a", "b", "c"):
         small.put(key, Rendered(key.encode(), f'"{key}"'))
     assert [small.get(k) is not None for k in ("a", "b", "c")] == [False, True, True]
+
+
+def test_the_api_keeps_its_start_up_objects_out_of_the_collector_while_it_runs(
+    api_settings: Any, broker: Any
+) -> None:
+    # A full collection walking the ~140 000 start-up objects stopped the process for ~100 ms, the
+    # read path's p99 (bench/README.md); frozen, they are skipped, and released at shutdown.
+    import gc
+
+    from fastapi.testclient import TestClient
+
+    from app.main import create_app
+
+    gc.unfreeze()
+    with TestClient(create_app(api_settings)) as client:
+        assert gc.get_freeze_count() > 10_000
+        assert client.get("/api/v1/health/live").status_code == 200
+    assert gc.get_freeze_count() == 0
