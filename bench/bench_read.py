@@ -10,8 +10,9 @@ test benchmark and fabricates `--entries` published, scored odometry entries
 loads each endpoint with `wrk` (Debian package `wrk`) and reports requests/s and latency
 percentiles, plus the board's first-page p50 as a ratio of the health endpoint's p50 measured in
 the same run. The HTML leaderboard page (`/leaderboards/odometry`, anonymous, first page, sorted
-and deep pages) is loaded in the same run as its JSON endpoint. The targets (issue 9): first page p99 < 100 ms, >= 300 req/s, p50 within 3x of
-health. `--write` stores the report in bench/results/read.txt.
+and deep pages) is loaded in the same run as its JSON endpoint. The targets (issue 9): first page
+p99 < 100 ms, >= 300 req/s, p50 within 3x of health. `--write` stores the report in
+bench/results/read.txt.
 
 wrk runs on the same 2 cores as the API processes, so the figures include the load generator's
 own cost; they are comparable between runs on the same machine, not absolute.
@@ -101,6 +102,18 @@ def wrk(url: str, connections: int, duration_s: float) -> dict[str, float]:
     return result
 
 
+def warm_up(url: str, timeout_s: float = 60.0) -> None:
+    """One 200 from `url` (the previous run's queued requests may still hold the database slots:
+    a 503 `busy` is waited out); any other error fails loudly."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        response = httpx.get(url, timeout=30)
+        if response.status_code != 503 or time.monotonic() > deadline:
+            response.raise_for_status()
+            return
+        time.sleep(1.0)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--entries", type=int, default=10_000)
@@ -160,8 +173,9 @@ def main() -> int:
             ("status", "/api/v1/status"),
         ]
         results = {}
+        load_before = os.getloadavg()
         for name, path in targets:
-            httpx.get(base + path, timeout=30).raise_for_status()  # warm up, and fail loudly on an error
+            warm_up(base + path)
             results[name] = wrk(base + path, args.connections, args.duration_s)
     finally:
         api.terminate()
@@ -171,6 +185,8 @@ def main() -> int:
         f"workers, wrk -t2 -c{args.connections} -d{args.duration_s:g}s",
         f"# {platform.platform()}, {os.cpu_count()} cores, python {platform.python_version()}",
         f"# fabricating and ranking the entries: {fabricate_s:.1f} s",
+        f"# load average (1 min) {load_before[0]:.1f} before the runs, {os.getloadavg()[0]:.1f} after: "
+        "other jobs on the same cores lengthen the tail",
         "",
         f"{'endpoint':32} {'req/s':>8} "
         + " ".join(f"{h:>8}" for h in ("p50 ms", "p75 ms", "p90 ms", "p99 ms"))
