@@ -97,6 +97,29 @@ class MicroCache:
                 return item[1]
             return None
 
+    def serve(self, key: str) -> tuple[Rendered | None, bool]:
+        """For the middleware, before routing: (the rendering to serve, None when there is none)
+        and whether this request is the one to render it again. After the TTL the first caller
+        takes the refresh and goes on to the endpoint (`REFRESH_STATE`); everyone else keeps
+        getting the previous rendering from here, without a thread or a database slot, until the
+        new one is put (for at most `STALE_S`)."""
+        if self.ttl_s <= 0:
+            return None, False
+        now = time.monotonic()
+        with self._lock:
+            item = self._items.get(key)
+            if item is None:
+                return None, False
+            age = now - item[0]
+            if age <= self.ttl_s:
+                return item[1], False
+            if age <= self.ttl_s + self.STALE_S:
+                if key in self._refreshing:
+                    return item[1], False
+                self._refreshing.add(key)
+                return None, True
+            return None, False
+
     def clear(self) -> None:
         """Forget every rendering (after this process committed a change: read your writes)."""
         with self._lock:
@@ -116,6 +139,17 @@ class MicroCache:
                 self._refreshing.discard(oldest)
 
 
+REFRESH_STATE = "public_cache_refresh"
+"""`request.state` attribute the middleware sets on the request that took a refresh (`MicroCache.serve`)."""
+
+
+def _cached(request: Request, cache: MicroCache, key: str) -> Rendered | None:
+    """The rendering an endpoint may answer with, or None: it renders (and `put`s) it."""
+    if getattr(request.state, REFRESH_STATE, None) == key:
+        return None  # the middleware made this request the one to render it again
+    return cache.get(key)
+
+
 def render_json(payload: BaseModel) -> Rendered:
     body = payload.model_dump_json().encode()
     return Rendered(body, etag_of(body))
@@ -126,7 +160,7 @@ def public_json(request: Request, render: Callable[[], BaseModel], *, public: bo
     micro-cache (`app.state.public_cache`) when it was rendered less than `PUBLIC_CACHE_S` ago."""
     cache: MicroCache = request.app.state.public_cache
     key = f"{request.url.path}?{request.url.query}"
-    rendered = cache.get(key) if public else None
+    rendered = _cached(request, cache, key) if public else None
     if rendered is None:
         rendered = render_json(render())
         if public:
@@ -152,7 +186,7 @@ def public_page(request: Request, render: Callable[[], Response]) -> Response:
     cache: MicroCache = request.app.state.public_cache
     public = anonymous(request)
     key = f"{request.url.path}?{request.url.query}"
-    rendered = cache.get(key) if public else None
+    rendered = _cached(request, cache, key) if public else None
     if rendered is None:
         response = render()
         names = {name.lower() for name in response.headers}
@@ -222,8 +256,11 @@ class PublicPageCache:
             await self.app(scope, receive, send)
             return
         query = scope.get("query_string", b"").decode("latin-1")
-        rendered = self.cache.peek(f"{scope['path']}?{query}")
+        key = f"{scope['path']}?{query}"
+        rendered, refresh = self.cache.serve(key)
         if rendered is None:
+            if refresh:
+                scope.setdefault("state", {})[REFRESH_STATE] = key
             await self.app(scope, receive, send)
             return
         response_headers = {

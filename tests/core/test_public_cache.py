@@ -24,6 +24,25 @@ def test_a_fresh_entry_is_served_and_an_expired_one_is_rendered_again_by_one_rea
     assert cache.get("k") is new
 
 
+def test_before_routing_one_request_takes_the_refresh_and_the_others_keep_the_old_rendering() -> None:
+    # The tail of the read path: after each TTL every request that arrived before someone took the
+    # refresh went through routing, a thread and a database slot; now only the one that renders does.
+    cache = MicroCache(ttl_s=0.05)
+    old = Rendered(b"old", '"1"')
+    assert cache.serve("k") == (None, False)  # nothing yet: the endpoint renders
+    cache.put("k", old)
+    assert cache.serve("k") == (old, False)
+    time.sleep(0.06)
+    assert cache.serve("k") == (None, True)  # the first after the TTL renders it again ...
+    assert cache.serve("k") == (old, False)  # ... everyone else gets the previous one meanwhile
+    assert cache.get("k") is old
+    cache.put("k", Rendered(b"new", '"2"'))
+    assert cache.serve("k")[0] == Rendered(b"new", '"2"')
+    cache.STALE_S = 0.0
+    time.sleep(0.06)
+    assert cache.serve("k") == (None, False)  # too old to serve at all
+
+
 def test_an_entry_past_the_stale_window_is_never_served() -> None:
     cache = MicroCache(ttl_s=0.01)
     cache.STALE_S = 0.02
