@@ -95,8 +95,10 @@ def wrk(url: str, connections: int, duration_s: float) -> dict[str, float]:
         text=True,
     ).stdout
     result = {"rps": float(re.search(r"Requests/sec:\s+([\d.]+)", out).group(1))}  # type: ignore[union-attr]
+    # Only the distribution: a thread-stats "+/- Stdev" column can read "75.00%" as well.
+    distribution = out.split("Latency Distribution", 1)[1]
     for pct in ("50", "75", "90", "99"):
-        result[f"p{pct}"] = _ms(re.search(rf"\s{pct}(?:\.0+)?%\s+(\S+)", out).group(1))  # type: ignore[union-attr]
+        result[f"p{pct}"] = _ms(re.search(rf"\s{pct}(?:\.0+)?%\s+(\S+)", distribution).group(1))  # type: ignore[union-attr]
     bad = re.search(r"Non-2xx or 3xx responses:\s+(\d+)", out)
     result["non_2xx"] = float(bad.group(1)) if bad else 0.0
     return result

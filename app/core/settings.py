@@ -54,9 +54,13 @@ class Settings(BaseSettings):
     db_pool_size: int = Field(default=8, ge=1, le=64)
     db_wait_s: float = Field(default=15.0, gt=0)
     # How long an API process reuses the rendered page of a public board for anonymous readers
-    # (a micro-cache: under load one render per second per page, the rest from memory); 0 turns it
-    # off. Anonymous responses say `max-age=10` anyway, so shared caches may keep them longer.
-    public_cache_s: float = Field(default=1.0, ge=0, le=60)
+    # (a micro-cache: under load one render per page per interval, the rest from memory); 0 turns
+    # it off. 5 s, not 1 s: each re-render of a 10 000-entry board stalls its process's other
+    # requests while it holds the GIL, which at 1 s was the read path's p99 (bench_read.py: first
+    # page p99 136-322 ms at 1 s, 21-33 ms at 5 s, same load). Anonymous responses say `max-age=10`
+    # anyway, so readers may see a board up to that old whatever this is; a logged-in reader and
+    # this process's own writes always see fresh numbers.
+    public_cache_s: float = Field(default=5.0, ge=0, le=60)
 
     # Uploads (DESIGN §6). Sizes in bytes.
     max_upload_bytes: int = Field(default=64 * 1024 * 1024, gt=0)
