@@ -9,8 +9,10 @@ test benchmark and fabricates `--entries` published, scored odometry entries
 (tests/leaderboard/fabricate.py), starts `drivebench api --workers N` (uvicorn) against it, then
 loads each endpoint with `wrk` (Debian package `wrk`) and reports requests/s and latency
 percentiles, plus the board's first-page p50 as a ratio of the health endpoint's p50 measured in
-the same run. The targets (issue 9): first page p99 < 100 ms, >= 300 req/s, p50 within 3x of
-health. `--write` stores the report in bench/results/read.txt.
+the same run. The HTML leaderboard page (`/leaderboards/odometry`, anonymous, first page, sorted
+and deep pages) is loaded in the same run as its JSON endpoint. The targets (issue 9): first page
+p99 < 100 ms, >= 300 req/s, p50 within 3x of health. `--write` stores the report in
+bench/results/read.txt.
 
 wrk runs on the same 2 cores as the API processes, so the figures include the load generator's
 own cost; they are comparable between runs on the same machine, not absolute.
@@ -93,11 +95,25 @@ def wrk(url: str, connections: int, duration_s: float) -> dict[str, float]:
         text=True,
     ).stdout
     result = {"rps": float(re.search(r"Requests/sec:\s+([\d.]+)", out).group(1))}  # type: ignore[union-attr]
+    # Only the distribution: a thread-stats "+/- Stdev" column can read "75.00%" as well.
+    distribution = out.split("Latency Distribution", 1)[1]
     for pct in ("50", "75", "90", "99"):
-        result[f"p{pct}"] = _ms(re.search(rf"\s{pct}(?:\.0+)?%\s+(\S+)", out).group(1))  # type: ignore[union-attr]
+        result[f"p{pct}"] = _ms(re.search(rf"\s{pct}(?:\.0+)?%\s+(\S+)", distribution).group(1))  # type: ignore[union-attr]
     bad = re.search(r"Non-2xx or 3xx responses:\s+(\d+)", out)
     result["non_2xx"] = float(bad.group(1)) if bad else 0.0
     return result
+
+
+def warm_up(url: str, timeout_s: float = 60.0) -> None:
+    """One 200 from `url` (the previous run's queued requests may still hold the database slots:
+    a 503 `busy` is waited out); any other error fails loudly."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        response = httpx.get(url, timeout=30)
+        if response.status_code != 503 or time.monotonic() > deadline:
+            response.raise_for_status()
+            return
+        time.sleep(1.0)
 
 
 def main() -> int:
@@ -126,6 +142,8 @@ def main() -> int:
         "DATABASE_URL": url,
         "BROKER_URL": REDIS_URL,
         "DATA_DIR": str(work / "data"),
+        # This tree's code, not whatever checkout the virtualenv's `drivebench` was installed from.
+        "PYTHONPATH": str(ROOT),
     }
     drivebench = str(Path(sys.executable).with_name("drivebench"))
     argv = [drivebench, "api", "--host", "127.0.0.1", "--port", str(port), "--workers", str(args.api_workers)]
@@ -148,13 +166,18 @@ def main() -> int:
             ("board, first page (100)", "/api/v1/leaderboards/odometry"),
             ("board, page at offset 5000", "/api/v1/leaderboards/odometry?offset=5000"),
             ("board, setting filter", "/api/v1/leaderboards/odometry?setting=stereo"),
+            ("board sorted by ATE, first page", "/api/v1/leaderboards/odometry?sort=ate_rmse_m"),
             ("session board, first page", f"/api/v1/leaderboards/odometry/sessions/{session}"),
+            ("HTML board, first page (50)", "/leaderboards/odometry"),
+            ("HTML board sorted by ATE", "/leaderboards/odometry?sort=ate_rmse_m"),
+            ("HTML board, page 100", "/leaderboards/odometry?page=100"),
             ("benchmark", "/api/v1/benchmark"),
             ("status", "/api/v1/status"),
         ]
         results = {}
+        load_before = os.getloadavg()
         for name, path in targets:
-            httpx.get(base + path, timeout=30).raise_for_status()  # warm up, and fail loudly on an error
+            warm_up(base + path)
             results[name] = wrk(base + path, args.connections, args.duration_s)
     finally:
         api.terminate()
@@ -164,6 +187,8 @@ def main() -> int:
         f"workers, wrk -t2 -c{args.connections} -d{args.duration_s:g}s",
         f"# {platform.platform()}, {os.cpu_count()} cores, python {platform.python_version()}",
         f"# fabricating and ranking the entries: {fabricate_s:.1f} s",
+        f"# load average (1 min) {load_before[0]:.1f} before the runs, {os.getloadavg()[0]:.1f} after: "
+        "other jobs on the same cores lengthen the tail",
         "",
         f"{'endpoint':32} {'req/s':>8} "
         + " ".join(f"{h:>8}" for h in ("p50 ms", "p75 ms", "p90 ms", "p99 ms"))
@@ -175,11 +200,14 @@ def main() -> int:
             f"{r['non_2xx']:8.0f}"
         )
     first = results["board, first page (100)"]
+    html = results["HTML board, first page (50)"]
     ratio = first["p50"] / results["health"]["p50"]
     lines += [
         "",
         f"first page p50 / health p50 = {ratio:.2f} (target <= 3)",
         f"first page p99 = {first['p99']:.1f} ms (target < 100), {first['rps']:.0f} req/s (target >= 300)",
+        f"HTML first page p50 = {html['p50']:.1f} ms, p99 = {html['p99']:.1f} ms, {html['rps']:.0f} req/s "
+        f"(JSON first page in the same run: p50 {first['p50']:.1f} ms, p99 {first['p99']:.1f} ms)",
     ]
     report = "\n".join(lines) + "\n"
     print(report, end="")

@@ -39,8 +39,12 @@ def _matches(if_none_match: str, etag: str) -> bool:
 
 @dataclass(frozen=True)
 class Rendered:
+    """A response body kept for replay: its ETag, media type and the headers its route set."""
+
     body: bytes
     etag: str
+    media_type: str = "application/json"
+    headers: tuple[tuple[str, str], ...] = ()
 
 
 class MicroCache:
@@ -93,6 +97,29 @@ class MicroCache:
                 return item[1]
             return None
 
+    def serve(self, key: str) -> tuple[Rendered | None, bool]:
+        """For the middleware, before routing: (the rendering to serve, None when there is none)
+        and whether this request is the one to render it again. After the TTL the first caller
+        takes the refresh and goes on to the endpoint (`REFRESH_STATE`); everyone else keeps
+        getting the previous rendering from here, without a thread or a database slot, until the
+        new one is put (for at most `STALE_S`)."""
+        if self.ttl_s <= 0:
+            return None, False
+        now = time.monotonic()
+        with self._lock:
+            item = self._items.get(key)
+            if item is None:
+                return None, False
+            age = now - item[0]
+            if age <= self.ttl_s:
+                return item[1], False
+            if age <= self.ttl_s + self.STALE_S:
+                if key in self._refreshing:
+                    return item[1], False
+                self._refreshing.add(key)
+                return None, True
+            return None, False
+
     def clear(self) -> None:
         """Forget every rendering (after this process committed a change: read your writes)."""
         with self._lock:
@@ -112,6 +139,17 @@ class MicroCache:
                 self._refreshing.discard(oldest)
 
 
+REFRESH_STATE = "public_cache_refresh"
+"""`request.state` attribute the middleware sets on the request that took a refresh (`MicroCache.serve`)."""
+
+
+def _cached(request: Request, cache: MicroCache, key: str) -> Rendered | None:
+    """The rendering an endpoint may answer with, or None: it renders (and `put`s) it."""
+    if getattr(request.state, REFRESH_STATE, None) == key:
+        return None  # the middleware made this request the one to render it again
+    return cache.get(key)
+
+
 def render_json(payload: BaseModel) -> Rendered:
     body = payload.model_dump_json().encode()
     return Rendered(body, etag_of(body))
@@ -122,12 +160,65 @@ def public_json(request: Request, render: Callable[[], BaseModel], *, public: bo
     micro-cache (`app.state.public_cache`) when it was rendered less than `PUBLIC_CACHE_S` ago."""
     cache: MicroCache = request.app.state.public_cache
     key = f"{request.url.path}?{request.url.query}"
-    rendered = cache.get(key) if public else None
+    rendered = _cached(request, cache, key) if public else None
     if rendered is None:
         rendered = render_json(render())
         if public:
             cache.put(key, rendered)
     return cached_json(request, rendered, public=public)
+
+
+def anonymous(request: Request) -> bool:
+    """No credentials of any kind (no `Authorization`, no cookie): what `PublicPageCache` serves."""
+    return "authorization" not in request.headers and "cookie" not in request.headers
+
+
+# Headers of a rendered page that are replayed with it; anything else it set (a cookie above all)
+# makes it unfit to share.
+_REPLAYED = frozenset({"content-security-policy", "referrer-policy", "x-content-type-options"})
+
+
+def public_page(request: Request, render: Callable[[], Response]) -> Response:
+    """An HTML page with an ETag; for an anonymous reader it comes from the process's micro-cache
+    when rendered less than `PUBLIC_CACHE_S` ago. A rendering is shared only when it is a 200 that
+    sets no cookie and was made for a reader without credentials: a page for a logged-in user, or
+    one carrying a CSRF token (which sets the session cookie), is never kept."""
+    cache: MicroCache = request.app.state.public_cache
+    public = anonymous(request)
+    key = f"{request.url.path}?{request.url.query}"
+    rendered = _cached(request, cache, key) if public else None
+    if rendered is None:
+        response = render()
+        names = {name.lower() for name in response.headers}
+        if (
+            not public
+            or response.status_code != 200
+            or names - _REPLAYED - {"content-type", "content-length"}
+        ):
+            response.headers["Cache-Control"] = "private, no-cache"
+            response.headers["Vary"] = VARY
+            return response
+        rendered = Rendered(
+            bytes(response.body),
+            etag_of(bytes(response.body)),
+            media_type=response.media_type or "text/html",
+            headers=tuple((k, v) for k, v in response.headers.items() if k.lower() in _REPLAYED),
+        )
+        cache.put(key, rendered)
+    return replay(request, rendered)
+
+
+def replay(request: Request, rendered: Rendered) -> Response:
+    """A public rendering with its ETag; 304 when the client already has these bytes."""
+    headers = {
+        **dict(rendered.headers),
+        "ETag": rendered.etag,
+        "Cache-Control": f"public, max-age={PUBLIC_MAX_AGE_S}",
+        "Vary": VARY,
+    }
+    if _matches(request.headers.get("if-none-match", ""), rendered.etag):
+        return Response(status_code=304, headers=headers)
+    return Response(rendered.body, media_type=rendered.media_type, headers=headers)
 
 
 def cached_json(request: Request, payload: BaseModel | Rendered, *, public: bool) -> Response:
@@ -145,8 +236,9 @@ def cached_json(request: Request, payload: BaseModel | Rendered, *, public: bool
 
 
 class PublicPageCache:
-    """ASGI middleware answering anonymous GETs of cached public pages before routing: no database
-    slot, no session, no thread. Only what an endpoint put in the `MicroCache` under the same key
+    """ASGI middleware answering anonymous GETs of cached public pages (JSON boards and the HTML
+    leaderboard pages) before routing: no database slot, no session, no thread. Only what an
+    endpoint put in the `MicroCache` under the same key
     (path and query) within its TTL is served; a request with credentials (an `Authorization`
     header or a cookie) always reaches its endpoint."""
 
@@ -164,11 +256,15 @@ class PublicPageCache:
             await self.app(scope, receive, send)
             return
         query = scope.get("query_string", b"").decode("latin-1")
-        rendered = self.cache.peek(f"{scope['path']}?{query}")
+        key = f"{scope['path']}?{query}"
+        rendered, refresh = self.cache.serve(key)
         if rendered is None:
+            if refresh:
+                scope.setdefault("state", {})[REFRESH_STATE] = key
             await self.app(scope, receive, send)
             return
         response_headers = {
+            **dict(rendered.headers),
             "ETag": rendered.etag,
             "Cache-Control": f"public, max-age={PUBLIC_MAX_AGE_S}",
             "Vary": VARY,
@@ -176,7 +272,7 @@ class PublicPageCache:
         if _matches(headers.get(b"if-none-match", b"").decode("latin-1"), rendered.etag):
             await Response(status_code=304, headers=response_headers)(scope, receive, send)
             return
-        await Response(rendered.body, media_type="application/json", headers=response_headers)(
+        await Response(rendered.body, media_type=rendered.media_type, headers=response_headers)(
             scope, receive, send
         )
 

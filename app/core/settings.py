@@ -54,9 +54,13 @@ class Settings(BaseSettings):
     db_pool_size: int = Field(default=8, ge=1, le=64)
     db_wait_s: float = Field(default=15.0, gt=0)
     # How long an API process reuses the rendered page of a public board for anonymous readers
-    # (a micro-cache: under load one render per second per page, the rest from memory); 0 turns it
-    # off. Anonymous responses say `max-age=10` anyway, so shared caches may keep them longer.
-    public_cache_s: float = Field(default=1.0, ge=0, le=60)
+    # (a micro-cache: under load one render per page per interval, the rest from memory); 0 turns
+    # it off. 5 s, not 1 s: each re-render of a 10 000-entry board stalls its process's other
+    # requests while it holds the GIL, which at 1 s was the read path's p99 (bench_read.py: first
+    # page p99 136-322 ms at 1 s, 21-33 ms at 5 s, same load). Anonymous responses say `max-age=10`
+    # anyway, so readers may see a board up to that old whatever this is; a logged-in reader and
+    # this process's own writes always see fresh numbers.
+    public_cache_s: float = Field(default=5.0, ge=0, le=60)
 
     # Uploads (DESIGN §6). Sizes in bytes.
     max_upload_bytes: int = Field(default=64 * 1024 * 1024, gt=0)
@@ -83,6 +87,10 @@ class Settings(BaseSettings):
     lease_heartbeat_s: float = Field(default=15.0, gt=0)
     task_time_limit_s: float = Field(default=600.0, gt=0)
     queued_resend_s: float = Field(default=60.0, gt=0)
+    # How many times a worker tries to reach a broker it lost before it gives up and exits; unset:
+    # it keeps trying (every 2, 4, ... at most 30 s) for as long as the broker is away. Celery's own
+    # default, 100 tries (about 48 minutes), ends a worker in a long Redis outage.
+    broker_connection_max_retries: int | None = Field(default=None, ge=1)
     max_attempts: int = Field(default=3, ge=1)
 
     # How long a SQLite connection waits for another writer's lock before giving up (a request then
@@ -95,9 +103,6 @@ class Settings(BaseSettings):
     anonymous_expiry_days: int = Field(default=90, ge=1)
     registration_open: bool = Field(default=True, description="/account/register accepts sign-ups")
     session_lifetime_days: int = Field(default=14, ge=1, description="a web login lasts this long")
-
-    # Health check: how long to wait for Celery workers to answer a ping, in seconds.
-    worker_ping_timeout_s: float = Field(default=1.0, gt=0)
 
     # Operations (docs/operations.md). Workers write a heartbeat row every `heartbeat_interval_s`
     # (health counts a worker alive for 3 intervals); logs are one line per event, JSON or text

@@ -6,17 +6,18 @@ from functools import lru_cache
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request
-from fastapi.responses import HTMLResponse
+from fastapi.responses import HTMLResponse, Response
 from markdown_it import MarkdownIt
 
 from app.benchmarks.endpoints import benchmark_read
 from app.benchmarks.exceptions import NoBenchmark
 from app.core.deps import SessionDep, SettingsDep
+from app.core.http import public_page
 from app.leaderboard import service as leaderboards
 from app.models import utcnow
 from app.operations import service as operations
 from app.pages.robustness import robustness_figure
-from app.pages.tables import arrange
+from app.pages.tables import PAGE_SIZE, page_offset, table_view
 from app.pages.web import ROOT, PageUser, WebSessionDep, render
 from app.submissions import views as submission_views
 
@@ -37,7 +38,10 @@ def home(request: Request, db: SessionDep, user: PageUser, _: WebSessionDep) -> 
         benchmark = benchmark_read(db)
     except NoBenchmark:
         return render(request, "home.html", {"benchmark": None}, user=user)
-    boards = {t.name: leaderboards.leaderboard(db, t.name, viewer=user) for t in benchmark.tracks}
+    boards = {
+        t.name: leaderboards.leaderboard(db, t.name, viewer=user, limit=TOP_ENTRIES_ON_HOME)
+        for t in benchmark.tracks
+    }
     by_location: dict[str, list[Any]] = {}
     for session in benchmark.sessions:
         by_location.setdefault(session.location, []).append(session)
@@ -66,29 +70,43 @@ def leaderboard_page(
     order: Annotated[str | None, Query(max_length=4)] = None,
     setting: Annotated[str | None, Query(max_length=100)] = None,
     page: Annotated[int, Query(ge=1, le=100_000)] = 1,
-) -> HTMLResponse:
-    """A track's ranking, sortable by any column and filtered by setting through the URL."""
+) -> Response:
+    """A track's ranking, sortable by any column and filtered by setting through the URL; the
+    service sorts and cuts the page, the ranks stay the board's. Anonymous views are shared
+    through the micro-cache (`public_page`)."""
     setting = setting or None
-    board = leaderboards.leaderboard(db, track, viewer=user, setting=setting)
-    view = arrange(board["entries"], board["columns"], sort=sort, order=order, page=page)
-    settings_seen = sorted({e["setting"] for e in board["entries"] if e["setting"]} | {setting or ""} - {""})
-    robustness_plot = robustness_figure(
-        leaderboards.robustness_curves(db, track, viewer=user, setting=setting)
-    )
-    return render(
-        request,
-        "leaderboard.html",
-        {
-            "board": board,
-            "view": view,
-            "setting": setting,
-            "settings_seen": settings_seen,
-            "gt_version": board["gt_version"],
-            "session_name": None,
-            "robustness_plot": robustness_plot,
-        },
-        user=user,
-    )
+
+    def page_html() -> Response:
+        board = leaderboards.leaderboard(
+            db,
+            track,
+            viewer=user,
+            setting=setting,
+            sort=sort,
+            order=order,
+            limit=PAGE_SIZE,
+            offset=page_offset(page),
+        )
+        settings_seen = set(leaderboards.leaderboard_settings(db, track)) | ({setting} if setting else set())
+        robustness_plot = robustness_figure(
+            leaderboards.robustness_curves(db, track, viewer=user, setting=setting)
+        )
+        return render(
+            request,
+            "leaderboard.html",
+            {
+                "board": board,
+                "view": table_view(board, page),
+                "setting": setting,
+                "settings_seen": sorted(settings_seen),
+                "gt_version": board["gt_version"],
+                "session_name": None,
+                "robustness_plot": robustness_plot,
+            },
+            user=user,
+        )
+
+    return public_page(request, page_html)
 
 
 @router.get("/leaderboards/{track}/sessions/{session:path}", response_class=HTMLResponse)
@@ -102,23 +120,32 @@ def session_leaderboard_page(
     sort: Annotated[str | None, Query(max_length=50)] = None,
     order: Annotated[str | None, Query(max_length=4)] = None,
     page: Annotated[int, Query(ge=1, le=100_000)] = 1,
-) -> HTMLResponse:
-    """One session's ranking within a track."""
-    board = leaderboards.session_leaderboard(db, track, session, viewer=user)
-    view = arrange(board["entries"], board["columns"], sort=sort, order=order, page=page)
-    return render(
-        request,
-        "leaderboard.html",
-        {
-            "board": board,
-            "view": view,
-            "setting": None,
-            "settings_seen": [],
-            "gt_version": board["gt_version"],
-            "session_name": board["session"],
-        },
-        user=user,
-    )
+) -> Response:
+    """One session's ranking within a track (anonymous views shared like the track's board)."""
+
+    def page_html() -> Response:
+        board = leaderboards.session_leaderboard(
+            db, track, session, viewer=user, sort=sort, order=order, limit=PAGE_SIZE, offset=page_offset(page)
+        )
+        facts = {s.name: s for s in benchmark_read(db).sessions}
+        return render(
+            request,
+            "leaderboard.html",
+            {
+                "board": board,
+                "view": table_view(board, page),
+                "setting": None,
+                "settings_seen": [],
+                "gt_version": board["gt_version"],
+                "session_name": board["session"],
+                "session_facts": [
+                    facts[name] for name in (board.get("mapping_session"), board["session"]) if name in facts
+                ],
+            },
+            user=user,
+        )
+
+    return public_page(request, page_html)
 
 
 @router.get("/status", response_class=HTMLResponse)

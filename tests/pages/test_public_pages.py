@@ -157,7 +157,16 @@ def test_status_and_metrics_pages_show_their_facts(web: Any, tiny: Session) -> N
     assert "drivebench evaluate" in metrics
 
 
-def test_leaderboard_page_queries_do_not_grow_with_the_entries(web: Any, tiny: Session) -> None:
+@pytest.mark.parametrize(
+    "path",
+    [
+        "/leaderboards/odometry",
+        "/leaderboards/odometry?sort=runtime&order=desc",
+        "/leaderboards/odometry?sort=t_err_pct&setting=mono",
+        f"/leaderboards/odometry/sessions/{TEST_SESSIONS[0]}?sort=method",
+    ],
+)
+def test_leaderboard_page_queries_do_not_grow_with_the_entries(web: Any, tiny: Session, path: str) -> None:
     alice = make_user(tiny, "alice")
 
     def queries_for_board() -> int:
@@ -170,18 +179,35 @@ def test_leaderboard_page_queries_do_not_grow_with_the_entries(web: Any, tiny: S
 
         event.listen(Engine, "before_cursor_execute", counter)
         try:
-            assert web.get("/leaderboards/odometry").status_code == 200
+            assert web.get(path).status_code == 200
         finally:
             event.remove(Engine, "before_cursor_execute", counter)
         return count
 
-    scored(tiny, alice, "m1")
+    scored(tiny, alice, "m1", setting="mono")
     one = queries_for_board()
     for name in ("m2", "m3", "m4"):
-        scored(tiny, make_user(tiny, f"user-{name}"), name)
-    assert _methods_in_order(web.get("/leaderboards/odometry").text) == ["m1", "m2", "m3", "m4"]
+        scored(tiny, make_user(tiny, f"user-{name}"), name, setting="mono")
+    assert _methods_in_order(web.get(path).text) == ["m1", "m2", "m3", "m4"]
     assert one > 0
     assert queries_for_board() == one
+
+
+def test_a_sorted_page_shows_the_boards_ranks_and_pages_in_the_database(web: Any, tiny: Session) -> None:
+    from tests.leaderboard.fabricate import fabricate_entries
+
+    fabricate_entries(tiny, "odometry", 120, users=4)
+    first = web.get("/leaderboards/odometry?sort=t_err_pct&order=desc").text
+    third = web.get("/leaderboards/odometry?sort=t_err_pct&order=desc&page=3").text
+    ranks = [int(r) for r in re.findall(r"<tr(?: class=\"incomplete\")?>\n  <td>(\d+)</td>", first)]
+    assert len(ranks) == 50 and len(set(ranks)) == 50 and ranks != sorted(ranks)
+    assert "page 1 of 3" in first and "page 3 of 3" in third
+    assert len(_methods_in_order(third)) == 20
+    assert 'href="?sort=t_err_pct&amp;order=desc&amp;page=2">next' in first
+    board = web.get(
+        "/api/v1/leaderboards/odometry", params={"sort": "t_err_pct", "order": "desc", "limit": 50}
+    )
+    assert [e["rank"] for e in board.json()["entries"]] == ranks
 
 
 def test_home_links_each_tracks_per_session_boards_and_they_answer(web: Any, tiny: Session) -> None:
@@ -196,6 +222,22 @@ def test_home_links_each_tracks_per_session_boards_and_they_answer(web: Any, tin
     assert f"Session <code>{TEST_SESSIONS[1]}</code>" in session_board
     assert _methods_in_order(session_board) == ["alpha"]
     assert web.get("/leaderboards/odometry/sessions/B2_F1/nope").status_code == 404
+
+
+def test_a_session_board_shows_the_sessions_facts_and_a_pair_board_both(web: Any, tiny: Session) -> None:
+    from tests.service_helpers import MAPPING_SESSION
+
+    def facts(html: str) -> list[list[str]]:
+        document = parse_strict(html)
+        ns = {"h": "http://www.w3.org/1999/xhtml"}
+        rows = document.findall(".//h:table[@class='compact session-facts']/h:tbody/h:tr", ns)
+        return [["".join(td.itertext()) for td in row.findall("h:td", ns)] for row in rows]
+
+    odometry = facts(web.get(f"/leaderboards/odometry/sessions/{TEST_SESSIONS[0]}").text)
+    assert [row[:4] for row in odometry] == [[TEST_SESSIONS[0], "B2_F1", "test", "test"]]
+    assert odometry[0][-1] == "hidden"
+    pair = facts(web.get(f"/leaderboards/place-recognition/sessions/{TEST_SESSIONS[1]}").text)
+    assert [row[0] for row in pair] == [MAPPING_SESSION, TEST_SESSIONS[1]]
 
 
 def test_an_incomplete_entry_is_marked_and_ranked_below_and_its_session_row_says_why(
@@ -250,3 +292,82 @@ def test_status_shows_the_median_time_from_upload_to_score(web: Any, tiny: Sessi
         "4 min 05 s",
         "2 h 03 min",
     ]
+
+
+def test_anonymous_board_pages_are_shared_for_the_ttl_pages_of_a_logged_in_user_never(
+    api_settings: Any, broker: Any, tiny: Session
+) -> None:
+    from fastapi.testclient import TestClient
+    from sqlalchemy import update
+
+    from app.main import create_app
+    from app.models import Submission
+    from app.pages.web import CONTENT_SECURITY_POLICY
+    from tests.pages.conftest import log_in
+
+    alice = make_user(tiny, "alice")
+    top = scored(tiny, alice, "first-method")
+    scored(tiny, alice, "second-method")
+    app = create_app(api_settings.model_copy(update={"public_cache_s": 60.0}))
+    with (
+        TestClient(app, base_url="https://testserver") as visitor,
+        TestClient(app, base_url="https://testserver") as member,
+    ):
+        first = visitor.get("/leaderboards/odometry")
+        assert first.status_code == 200 and "first-method" in first.text
+        assert first.headers["cache-control"] == "public, max-age=10" and "set-cookie" not in first.headers
+        assert first.headers["content-security-policy"] == CONTENT_SECURITY_POLICY
+        assert first.headers["content-type"].startswith("text/html")
+        tiny.execute(update(Submission).where(Submission.id == top).values(hidden=True))
+        tiny.commit()
+        again = visitor.get("/leaderboards/odometry")
+        assert again.headers["etag"] == first.headers["etag"] and again.text == first.text  # within the TTL
+        assert again.headers["content-security-policy"] == CONTENT_SECURITY_POLICY
+        assert (
+            visitor.get(
+                "/leaderboards/odometry", headers={"If-None-Match": first.headers["etag"]}
+            ).status_code
+            == 304
+        )
+        assert "first-method" not in visitor.get("/leaderboards/odometry?sort=method").text  # its own key
+
+        log_in(member)  # a write through this process: its renderings are forgotten (read your writes)
+        own = member.get("/leaderboards/odometry")
+        assert own.headers["cache-control"] == "private, no-cache"
+        assert '<a href="/account">alice</a>' in own.text  # rendered for this reader
+        # The member's rendering is not kept for visitors: they get one of their own, then share it.
+        shared = visitor.get("/leaderboards/odometry")
+        assert '<a href="/account">' not in shared.text and "first-method" not in shared.text
+        assert shared.headers["cache-control"] == "public, max-age=10" and "set-cookie" not in shared.headers
+        assert visitor.get("/leaderboards/odometry").headers["etag"] == shared.headers["etag"]
+
+
+def test_a_page_that_sets_a_cookie_is_never_shared() -> None:
+    from types import SimpleNamespace
+
+    from fastapi import Request
+    from fastapi.responses import HTMLResponse
+
+    from app.core.http import MicroCache, public_page
+
+    cache = MicroCache(60.0)
+    scope = {
+        "type": "http",
+        "method": "GET",
+        "path": "/leaderboards/odometry",
+        "query_string": b"",
+        "headers": [],
+        "app": SimpleNamespace(state=SimpleNamespace(public_cache=cache)),
+    }
+
+    def with_cookie() -> HTMLResponse:
+        response = HTMLResponse("<p>a form with a CSRF token</p>")
+        response.set_cookie("drivebench_session", "secret")
+        return response
+
+    response = public_page(Request(scope), with_cookie)
+    assert response.headers["cache-control"] == "private, no-cache" and "set-cookie" in response.headers
+    assert cache.peek("/leaderboards/odometry?") is None
+    shared = public_page(Request(scope), lambda: HTMLResponse("<p>plain</p>"))
+    assert shared.headers["cache-control"] == "public, max-age=10"
+    assert cache.peek("/leaderboards/odometry?") is not None
