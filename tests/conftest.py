@@ -307,3 +307,12 @@ def client(api_settings: Settings, broker: Any) -> Iterator[Any]:
 
     with TestClient(create_app(api_settings), raise_server_exceptions=False) as test_client:
         yield test_client
+
+
+@pytest.fixture
+def tiny(db: Session, tmp_path: Path) -> Session:
+    """`db` with the tiny benchmark loaded (tests.service_helpers.write_tiny_benchmark)."""
+    from tests.service_helpers import load_tiny
+
+    load_tiny(db, tmp_path / "bench")
+    return db

@@ -5,7 +5,6 @@ directly above" mark across page boundaries, with a setting filter, on SQLite an
 from __future__ import annotations
 
 from itertools import pairwise
-from pathlib import Path
 from typing import Any
 
 import pytest
@@ -23,18 +22,11 @@ from tests.leaderboard.fabricate import SETTINGS, fabricate_entries
 from tests.service_helpers import (
     TEST_SESSIONS,
     estimate_text,
-    load_tiny,
     make_user,
     submit,
     trajectory_archive,
     zip_archive,
 )
-
-
-@pytest.fixture
-def tiny(db: Session, tmp_path: Path) -> Session:
-    load_tiny(db, tmp_path / "bench")
-    return db
 
 
 def _placerec_archive() -> bytes:

@@ -6,7 +6,6 @@ from __future__ import annotations
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
-import pytest
 from sqlalchemy import update
 from sqlalchemy.orm import Session
 
@@ -25,12 +24,6 @@ from tests.service_helpers import (
     trajectory_archive,
     zip_archive,
 )
-
-
-@pytest.fixture
-def tiny(db: Session, tmp_path: Path) -> Session:
-    load_tiny(db, tmp_path / "bench")
-    return db
 
 
 def _scored(db: Session, user: object, content: bytes, method: str, track: str = "odometry") -> int:

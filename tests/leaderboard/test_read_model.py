@@ -7,7 +7,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import pytest
 from sqlalchemy import event, select, update
 from sqlalchemy.orm import Session
 
@@ -17,12 +16,6 @@ from app.submissions import standings
 from app.submissions.scoring import score_submission
 from tests.leaderboard.fabricate import fabricate_entries
 from tests.service_helpers import TEST_SESSIONS, load_tiny, make_user, submit, trajectory_archive
-
-
-@pytest.fixture
-def tiny(db: Session, tmp_path: Path) -> Session:
-    load_tiny(db, tmp_path / "bench")
-    return db
 
 
 def _reference_order(db: Session, track: str) -> list[int]:

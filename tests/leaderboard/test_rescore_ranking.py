@@ -7,7 +7,6 @@ from __future__ import annotations
 from datetime import timedelta
 from pathlib import Path
 
-import pytest
 from sqlalchemy.orm import Session
 
 from app.benchmarks.naming import session_to_filename
@@ -27,12 +26,6 @@ from tests.service_helpers import (
     trajectory_archive,
     zip_archive,
 )
-
-
-@pytest.fixture
-def tiny(db: Session, tmp_path: Path) -> Session:
-    load_tiny(db, tmp_path / "bench")
-    return db
 
 
 def _scored(db: Session, user: object, content: bytes, method: str) -> int:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import html5lib
@@ -13,7 +12,7 @@ from sqlalchemy.orm import Session
 
 from app.core.settings import Settings
 from app.submissions.scoring import score_submission
-from tests.service_helpers import load_tiny, submit
+from tests.service_helpers import submit
 
 CSRF_RE = re.compile(r'name="csrf" value="([^"]+)"')
 
@@ -28,12 +27,6 @@ def web(api_settings: Settings, broker: Any) -> Iterator[Any]:
         create_app(api_settings), base_url="https://testserver", raise_server_exceptions=False
     ) as client:
         yield client
-
-
-@pytest.fixture
-def tiny(db: Session, tmp_path: Path) -> Session:
-    load_tiny(db, tmp_path / "bench")
-    return db
 
 
 def parse_strict(text: str) -> Any:

@@ -27,12 +27,6 @@ def _set_rules(db: Session, **rules: object) -> None:
     db.commit()
 
 
-@pytest.fixture
-def tiny(db: Session, tmp_path: Path) -> Session:
-    load_tiny(db, tmp_path / "bench")
-    return db
-
-
 def test_daily_limit_refuses_with_retry_after_until_the_oldest_leaves_the_window(tiny: Session) -> None:
     db = tiny
     _set_rules(db, max_per_day=2, min_gap_s=None)

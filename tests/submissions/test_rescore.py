@@ -26,12 +26,6 @@ from tests.service_helpers import (
 )
 
 
-@pytest.fixture
-def tiny(db: Session, tmp_path: Path) -> Session:
-    load_tiny(db, tmp_path / "bench")
-    return db
-
-
 def fail(db: Session, sub_id: int) -> None:
     """Make `sub_id` `failed` as the system does: its worker dies, the next claim has no attempts left."""
     settings = Settings(max_attempts=1, lease_s=60)

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from collections import Counter
 from datetime import timedelta
-from pathlib import Path
 from typing import Any
 
 import pytest
@@ -23,7 +22,6 @@ from app.submissions import lifecycle, scoring
 from tests.service_helpers import (
     TEST_SESSIONS,
     estimate_text,
-    load_tiny,
     make_user,
     submit,
     trajectory_archive,
@@ -31,12 +29,6 @@ from tests.service_helpers import (
 )
 
 SETTINGS = Settings(lease_s=60.0)
-
-
-@pytest.fixture
-def tiny(db: Session, tmp_path: Path) -> Session:
-    load_tiny(db, tmp_path / "bench")
-    return db
 
 
 def _results(db: Session, submission_id: int) -> tuple[int, int]:

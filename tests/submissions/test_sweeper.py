@@ -4,24 +4,16 @@ submission claimed too often ends `failed` with the reason (not counted against 
 from __future__ import annotations
 
 from datetime import timedelta
-from pathlib import Path
 
-import pytest
 from sqlalchemy.orm import Session
 
 from app.core.settings import Settings
 from app.models import SubmissionStatus, utcnow
 from app.submissions.scoring import claim_submission, score_submission
 from app.submissions.service import quota_for, requeue_lost
-from tests.service_helpers import load_tiny, make_user, submit, trajectory_archive
+from tests.service_helpers import make_user, submit, trajectory_archive
 
 SETTINGS = Settings(queued_resend_s=300, lease_s=900, max_attempts=2)
-
-
-@pytest.fixture
-def tiny(db: Session, tmp_path: Path) -> Session:
-    load_tiny(db, tmp_path / "bench")
-    return db
 
 
 def test_queued_work_whose_message_was_lost_is_resent_once_per_period(tiny: Session) -> None:

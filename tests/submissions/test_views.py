@@ -31,12 +31,6 @@ from tests.service_helpers import (
 )
 
 
-@pytest.fixture
-def tiny(db: Session, tmp_path: Path) -> Session:
-    load_tiny(db, tmp_path / "bench")
-    return db
-
-
 @contextmanager
 def counting_statements() -> Iterator[list[str]]:
     """Every SQL statement any engine sends while the block runs."""
