@@ -127,8 +127,23 @@ def _check_accessibility(page: Any) -> None:
     assert not serious, f"axe on {page.url}: {serious}"
 
 
+LOAD_LAZY_IMAGES = """async () => {
+    const images = [...document.images];
+    images.forEach((img) => { img.loading = "eager"; });
+    await Promise.all(images.map((img) => img.complete ? null : new Promise((done) => {
+        img.addEventListener("load", done, { once: true });
+        img.addEventListener("error", done, { once: true });
+    })));
+    await Promise.all(images.map((img) => img.decode().catch(() => null)));
+    await new Promise((done) => requestAnimationFrame(() => requestAnimationFrame(done)));
+}"""
+"""A full-page screenshot shows what is below the fold: lazy images are loaded first."""
+
+
 def _shoot(page: Any, name: str, width: str, *, full_page: bool = False) -> None:
     SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+    if full_page:
+        page.evaluate(LOAD_LAZY_IMAGES)
     page.screenshot(path=str(SCREENSHOTS / f"{name}-{width}.png"), full_page=full_page)
 
 
